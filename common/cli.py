@@ -1,0 +1,105 @@
+"""The ``huggiebot`` command.
+
+Every subcommand lives in its own module, imported only when it runs, so ``huggiebot --help``
+is fast and a container with one service's dependencies can still run that service. A module
+named here provides ``configure(parser)`` and ``run(args, source) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from common.bus import BusUnavailableError
+from common.config import ConfigError, Source
+
+# name → (module, one-line help). Order is the order of --help.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
+    "bus": ("common.tools.bus", "look at the bus: list live services, echo or publish messages"),
+    "config": ("common.tools.config_show", "show the effective configuration and every setting"),
+}
+
+EPILOG = """\
+Every command reads the same layered configuration: defaults (peer mode on 127.0.0.1, no router
+needed), then a TOML file (--config or HUGGIEBOT_CONFIG), then HUGGIEBOT_* environment
+variables, then the options below. 'huggiebot config show' prints every setting.
+"""
+
+
+def _bus_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("bus and logging (override file and environment)")
+    g.add_argument("--config", type=Path, help="TOML configuration file")
+    g.add_argument("--robot", help="robot id, the first part of every key (default huggie)")
+    g.add_argument("--mode", help="Zenoh mode: peer, client or router")
+    g.add_argument("--port", help="loopback rendezvous port of the default endpoints (7447)")
+    g.add_argument("--connect", help="comma-separated endpoints to connect to")
+    g.add_argument("--listen", help="comma-separated endpoints to listen on")
+    g.add_argument("--log-format", dest="log_format", help="console or json")
+    g.add_argument("--log-level", dest="log_level", help="debug, info, warning or error")
+
+
+def source_from(args: argparse.Namespace) -> Source:
+    """The configuration layers for a parsed command line (options are text, like env)."""
+    bus = {
+        name: getattr(args, name)
+        for name in ("robot", "mode", "port", "connect", "listen")
+        if getattr(args, name, None) is not None
+    }
+    log = {
+        name.removeprefix("log_"): getattr(args, name)
+        for name in ("log_format", "log_level")
+        if getattr(args, name, None) is not None
+    }
+    return Source(
+        file=getattr(args, "config", None),
+        overrides={"bus": bus, "log": log},
+        overrides_are_text=True,
+    )
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="huggiebot",
+        description="HuggieBot: an autonomous hugging robot as services on a Zenoh bus.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        if only == name:
+            mod = importlib.import_module(module)
+            mod.configure(p)
+            _bus_options(p)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(only=command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    module: Any = importlib.import_module(args._module)
+    try:
+        return int(module.run(args, source_from(args)))
+    except ConfigError as exc:
+        print(f"huggiebot {args.command}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except BusUnavailableError as exc:
+        print(f"huggiebot {args.command}: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

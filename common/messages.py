@@ -1,0 +1,365 @@
+"""Every message on the bus, defined once.
+
+A message is a frozen dataclass whose fields are declared with a check
+(``Annotated[float, Real(0, 1)]``). Building one, in code or from the wire, validates every
+field; an invalid value raises DecodeError. On the wire a message is the msgpack array
+``[kind, version, seq, t, field...]``: the kind lets tools such as ``huggiebot bus echo``
+decode any key, the version lets a service refuse data it does not understand.
+
+``t`` is the source timestamp in seconds (Unix time on the publisher's clock; the sensor maps
+the board's clock onto it) and ``seq`` the publisher's sequence number for that key. Logic
+timers run on ``t``, so a replay at any speed gives the same decisions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Annotated, Any, ClassVar, Self, dataclass_transform
+
+import numpy as np
+
+from common import codec
+from common.codec import DecodeError
+from common.fields import (
+    Array,
+    Bool,
+    Check,
+    Int,
+    Mapping,
+    Optional,
+    Real,
+    Scalar,
+    Text,
+    Tuple,
+    check_all,
+    one_of,
+)
+
+Seq = Annotated[int, Int(0, 2**63 - 1)]
+Time = Annotated[float, Real(0.0, 1e11)]
+
+GESTURES = ("hold", "rub", "pat", "squeeze")
+ARMS = ("left", "right")
+JOINTS_PER_ARM = 6
+
+_REGISTRY: dict[str, type[Message]] = {}
+M = typing.TypeVar("M", bound="Message")
+
+
+class Message:
+    """Base of every bus message; subclasses are frozen dataclasses."""
+
+    KIND: ClassVar[str]
+    VERSION: ClassVar[int] = 1
+    MAX_BYTES: ClassVar[int] = 4096
+    _checks: ClassVar[tuple[tuple[str, Check], ...]]
+    _names: ClassVar[tuple[str, ...]]
+
+    __slots__ = ()
+    seq: int
+    t: float
+
+    def __post_init__(self) -> None:
+        cls = type(self)
+        for (name, check), value in zip(cls._checks, _values(self), strict=True):
+            try:
+                checked = check(value)
+            except DecodeError as exc:
+                raise DecodeError(f"{cls.__name__}.{name}: {exc}") from None
+            if checked is not value:
+                object.__setattr__(self, name, checked)
+
+    def encode(self) -> bytes:
+        return codec.pack([self.KIND, self.VERSION, *_values(self)])
+
+    @classmethod
+    def decode(cls, payload: bytes) -> Self:
+        """Decode and validate one message of this kind; raises only DecodeError."""
+        msg = decode_any(payload, max_bytes=cls.MAX_BYTES)
+        if not isinstance(msg, cls):
+            raise DecodeError(f"expected a {cls.KIND} message, got {msg.KIND}")
+        return msg
+
+    def to_dict(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in type(self)._names}
+
+
+def _values(msg: Message) -> list[Any]:
+    return [getattr(msg, name) for name in type(msg)._names]
+
+
+def _bind_checks(cls: type[Message]) -> None:
+    hints = typing.get_type_hints(cls, include_extras=True)
+    checks = []
+    for field in dataclasses.fields(cls):  # type: ignore[arg-type]
+        meta = [m for m in getattr(hints[field.name], "__metadata__", ()) if isinstance(m, Check)]
+        if len(meta) != 1:
+            raise TypeError(f"{cls.__name__}.{field.name} needs exactly one check")
+        checks.append((field.name, meta[0]))
+    cls._checks = tuple(checks)
+    cls._names = tuple(name for name, _ in checks)
+
+
+def message_types() -> dict[str, type[Message]]:
+    return dict(_REGISTRY)
+
+
+def decode_any(payload: bytes, max_bytes: int | None = None) -> Message:
+    """Decode a payload of any known kind; raises only DecodeError."""
+    limit = max_bytes if max_bytes is not None else max(c.MAX_BYTES for c in _REGISTRY.values())
+    raw = codec.unpack(payload, max_bytes=limit)
+    if not isinstance(raw, list) or len(raw) < 2:
+        raise DecodeError("a message is an array [kind, version, fields...]")
+    kind, version = raw[0], raw[1]
+    cls = _REGISTRY.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        raise DecodeError(f"unknown message kind {kind!r}")
+    if len(payload) > cls.MAX_BYTES:
+        raise DecodeError(f"{kind} payload of {len(payload)} bytes exceeds {cls.MAX_BYTES}")
+    if version != cls.VERSION:
+        raise DecodeError(f"{kind} schema version {version!r} is not the known {cls.VERSION}")
+    if len(raw) - 2 != len(cls._names):
+        raise DecodeError(f"{kind} has {len(cls._names)} fields, payload has {len(raw) - 2}")
+    values = check_all(cls._checks, raw[2:])
+    msg = object.__new__(cls)
+    for name, value in zip(cls._names, values, strict=True):
+        object.__setattr__(msg, name, value)
+    return msg
+
+
+@dataclass_transform(frozen_default=True)
+def _message(cls: type[M]) -> type[M]:
+    """Declare a message class: a frozen, slotted dataclass with eager check binding."""
+    if "KIND" not in cls.__dict__:
+        raise TypeError(f"{cls.__name__} must define KIND")
+    if cls.KIND in _REGISTRY:
+        raise TypeError(f"message kind {cls.KIND!r} defined twice")
+    out = dataclasses.dataclass(frozen=True, slots=True)(cls)
+    _bind_checks(out)
+    _REGISTRY[out.KIND] = out
+    return out
+
+
+# Numeric arrays accept float32 or float64 on the wire; producers send float64.
+_F = ("<f8", "<f4", "float64", "float32")
+_JointVector = Array(_F, (JOINTS_PER_ARM,))
+_BothArms = Array(_F, (len(ARMS), JOINTS_PER_ARM))
+_Prob = Real(0.0, 1.0)
+
+
+@_message
+class ChestSample(Message):
+    """One reading of the back chamber: BME680 pressure and MAX4466 peak-to-peak level."""
+
+    KIND = "chest_sample"
+    MAX_BYTES = 128
+    seq: Seq
+    t: Time
+    pressure_pa: Annotated[float, Real(30_000.0, 110_000.0)]  # the BME680's rated range
+    mic: Annotated[int, Int(0, 1023)]  # 10-bit ADC counts
+
+
+@_message
+class SensorStatus(Message):
+    KIND = "sensor_status"
+    seq: Seq
+    t: Time
+    port: Annotated[str, Text(256)]
+    connected: Annotated[bool, Bool()]
+    rate_hz: Annotated[float, Real(0.0, 10_000.0)]
+    rate_low: Annotated[bool, Bool()]
+    samples: Annotated[int, Int()]
+    parse_errors: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class UserObservation(Message):
+    KIND = "user_observation"
+    seq: Seq
+    t: Time
+    present: Annotated[bool, Bool()]
+    track_id: Annotated[int, Int(-1, 2**31)]
+    distance_m: Annotated[float | None, Optional(Real(0.0, 20.0))]
+    height_m: Annotated[float | None, Optional(Real(0.0, 3.0))]
+    speed_mps: Annotated[float, Real(-20.0, 20.0)]  # positive = coming closer
+    approaching: Annotated[bool, Bool()]
+    in_personal_space: Annotated[bool, Bool()]
+    bbox: Annotated[tuple[int, ...], Tuple(Int(0, 10_000), 4)]  # x, y, w, h in pixels
+
+
+@_message
+class ContactEvent(Message):
+    KIND = "contact_event"
+    seq: Seq
+    t: Time
+    on: Annotated[bool, Bool()]
+    baseline_pa: Annotated[float | None, Optional(Real(30_000.0, 110_000.0))]
+    baseline_mic: Annotated[float | None, Optional(Real(0.0, 1023.0))]
+
+
+@_message
+class GestureEstimate(Message):
+    KIND = "gesture_estimate"
+    seq: Seq
+    t: Time
+    window_end_seq: Annotated[int, Int()]
+    label: Annotated[str, one_of(*GESTURES)]
+    probabilities: Annotated[tuple[float, ...], Tuple(_Prob, len(GESTURES))]
+    latency_ms: Annotated[float, Real(0.0, 1e6)]
+    gap: Annotated[bool, Bool()]  # samples were missing inside this window
+
+
+@_message
+class BehaviorState(Message):
+    KIND = "behavior_state"
+    seq: Seq
+    t: Time
+    state: Annotated[str, Text(32)]
+    reason: Annotated[str, Text(256)]
+
+
+@_message
+class Speech(Message):
+    KIND = "speech"
+    seq: Seq
+    t: Time
+    text: Annotated[str, Text(500)]
+
+
+ARM_COMMAND_KINDS = (
+    "rest",
+    "invite",
+    "embrace",
+    "gesture",
+    "squeeze_start",
+    "squeeze_stop",
+    "release",
+    "estop",
+)
+ARM_EVENT_KINDS = (
+    "accepted",
+    "refused",
+    "invite_reached",
+    "closed",
+    "gesture_started",
+    "gesture_finished",
+    "released",
+    "at_rest",
+    "fault",
+)
+ARM_PHASES = (
+    "rest",
+    "moving",
+    "inviting",
+    "closing",
+    "embraced",
+    "gesture",
+    "squeezing",
+    "releasing",
+    "stopped",
+    "fault",
+)
+
+
+@_message
+class ArmCommand(Message):
+    KIND = "arm_command"
+    seq: Seq
+    t: Time
+    id: Annotated[str, Text(64)]
+    kind: Annotated[str, one_of(*ARM_COMMAND_KINDS)]
+    params: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class ArmState(Message):
+    KIND = "arm_state"
+    MAX_BYTES = 1024
+    seq: Seq
+    t: Time
+    phase: Annotated[str, one_of(*ARM_PHASES)]
+    angles_deg: Annotated[np.ndarray[Any, Any], _BothArms]
+    torques_nm: Annotated[np.ndarray[Any, Any], _BothArms]
+
+
+@_message
+class ArmEvent(Message):
+    KIND = "arm_event"
+    seq: Seq
+    t: Time
+    command_id: Annotated[str, Text(64)]
+    kind: Annotated[str, one_of(*ARM_EVENT_KINDS)]
+    detail: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class JointFeedback(Message):
+    """What the JACO driver reports for one arm: degrees, degrees/s and newton-metres."""
+
+    KIND = "joint_feedback"
+    MAX_BYTES = 512
+    seq: Seq
+    t: Time
+    arm: Annotated[str, one_of(*ARMS)]
+    angles_deg: Annotated[np.ndarray[Any, Any], _JointVector]
+    velocities_dps: Annotated[np.ndarray[Any, Any], _JointVector]
+    torques_nm: Annotated[np.ndarray[Any, Any], _JointVector]
+
+
+@_message
+class JointCommand(Message):
+    """A joint velocity command for one arm, as the JACO driver takes it at 100 Hz."""
+
+    KIND = "joint_command"
+    MAX_BYTES = 256
+    seq: Seq
+    t: Time
+    arm: Annotated[str, one_of(*ARMS)]
+    velocities_dps: Annotated[np.ndarray[Any, Any], _JointVector]
+
+
+MAX_DEPTH_PIXELS = 1920 * 1080
+
+
+@_message
+class DepthFrame(Message):
+    """A depth image in millimetres (uint16, 0 = no reading) with its pinhole intrinsics."""
+
+    KIND = "depth_frame"
+    MAX_BYTES = MAX_DEPTH_PIXELS * 2 + 1024
+    seq: Seq
+    t: Time
+    depth_mm: Annotated[
+        np.ndarray[Any, Any], Array(("<u2", "uint16"), (None, None), MAX_DEPTH_PIXELS)
+    ]
+    fx: Annotated[float, Real(1.0, 10_000.0)]
+    fy: Annotated[float, Real(1.0, 10_000.0)]
+    cx: Annotated[float, Real(0.0, 10_000.0)]
+    cy: Annotated[float, Real(0.0, 10_000.0)]
+
+
+@_message
+class SimTruth(Message):
+    """What the simulated world really does, for tests and evaluation (never for control)."""
+
+    KIND = "sim_truth"
+    seq: Seq
+    t: Time
+    label: Annotated[str, Text(32)]
+    fields: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class ServiceStatus(Message):
+    KIND = "service_status"
+    seq: Seq
+    t: Time
+    service: Annotated[str, Text(32)]
+    state: Annotated[str, Text(32)]
+    uptime_s: Annotated[float, Real(0.0, 1e10)]
+    received: Annotated[int, Int()]
+    published: Annotated[int, Int()]
+    dropped_invalid: Annotated[int, Int()]
+    dropped_overflow: Annotated[int, Int()]
+    detail: Annotated[dict[str, Scalar], Mapping()]

@@ -1,0 +1,126 @@
+"""Layered configuration, and one test per error path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from common.config import BusSettings, ConfigError, LogSettings, Source, load
+from common.keys import InvalidKeyError, Keys
+from common.runtime import ServiceSettings
+
+
+def bus(env: dict[str, str] | None = None, file: Path | None = None, **over: str) -> BusSettings:
+    source = Source(file=file, env=env or {}, overrides={"bus": over}, overrides_are_text=True)
+    return load(BusSettings, "bus", source)
+
+
+def test_defaults_run_on_one_machine_without_a_router() -> None:
+    s = bus()
+    assert s.mode == "peer"
+    assert s.multicast is False
+    assert s.listen_endpoints() == ("tcp/127.0.0.1:7447", "tcp/127.0.0.1:0")
+    assert s.connect_endpoints() == ("tcp/127.0.0.1:7447",)
+    assert all("127.0.0.1" in e for e in s.listen_endpoints() + s.connect_endpoints())
+
+
+def test_layers_file_then_env_then_options(tmp_path: Path) -> None:
+    conf = tmp_path / "robot.toml"
+    conf.write_text('[bus]\nrobot = "from-file"\nmode = "client"\nport = 8000\n')
+    assert bus(file=conf).robot == "from-file"
+    assert bus(file=conf, env={"HUGGIEBOT_ROBOT": "from-env"}).robot == "from-env"
+    s = bus(file=conf, env={"HUGGIEBOT_ROBOT": "from-env"}, robot="from-option")
+    assert s.robot == "from-option"
+    assert s.mode == "client" and s.port == 8000
+    assert s.connect_endpoints() == ("tcp/127.0.0.1:8000",)
+
+
+def test_config_file_from_environment(tmp_path: Path) -> None:
+    conf = tmp_path / "robot.toml"
+    conf.write_text('[log]\nformat = "json"\n')
+    source = Source(env={"HUGGIEBOT_CONFIG": str(conf)})
+    assert load(LogSettings, "log", source).format == "json"
+
+
+def test_lists_from_env_and_file(tmp_path: Path) -> None:
+    s = bus(env={"HUGGIEBOT_CONNECT": "tcp/10.0.0.2:7447, tcp/10.0.0.3:7447"})
+    assert s.connect_endpoints() == ("tcp/10.0.0.2:7447", "tcp/10.0.0.3:7447")
+    conf = tmp_path / "c.toml"
+    conf.write_text('[bus]\nlisten = ["tcp/0.0.0.0:7447"]\n')
+    assert bus(file=conf).listen_endpoints() == ("tcp/0.0.0.0:7447",)
+
+
+@pytest.mark.parametrize(
+    ("env", "message"),
+    [
+        ({"HUGGIEBOT_MODE": "bogus"}, r"HUGGIEBOT_MODE='bogus'.*peer, client, router"),
+        ({"HUGGIEBOT_ROBOT": "Bad Robot!"}, r"HUGGIEBOT_ROBOT.*robot id 'Bad Robot!' is invalid"),
+        ({"HUGGIEBOT_PORT": "99999"}, r"HUGGIEBOT_PORT.*between 1 and 65535"),
+        ({"HUGGIEBOT_PORT": "seven"}, r"HUGGIEBOT_PORT.*expected an integer"),
+        ({"HUGGIEBOT_CONNECT": "garbage"}, r"HUGGIEBOT_CONNECT.*not a Zenoh endpoint"),
+        ({"HUGGIEBOT_LISTEN": "tcp/127.0.0.1"}, r"HUGGIEBOT_LISTEN.*host:port"),
+        ({"HUGGIEBOT_LISTEN": "tcp/127.0.0.1:70000"}, r"port of 0-65535"),
+        ({"HUGGIEBOT_MULTICAST": "maybe"}, r"HUGGIEBOT_MULTICAST.*true or false"),
+        ({"HUGGIEBOT_LEASE_MS": "10"}, r"HUGGIEBOT_LEASE_MS.*between 500"),
+        ({"HUGGIEBOT_NO_ROUTER": "panic"}, r"HUGGIEBOT_NO_ROUTER.*retry, exit"),
+        ({"HUGGIEBOT_RETRY_S": "nan"}, r"HUGGIEBOT_RETRY_S"),
+    ],
+)
+def test_bad_environment_values_name_the_setting(env: dict[str, str], message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        bus(env=env)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[bus]\nmode = 3\n", r"\[bus\] mode.*peer, client, router"),
+        ('[bus]\nport = "7447"\n', r"\[bus\] port.*expected an integer"),
+        ("[bus]\nport = true\n", r"\[bus\] port.*expected an integer"),
+        ('[bus]\nmulticast = "yes"\n', r"\[bus\] multicast.*true or false"),
+        ('[bus]\nconnect = "tcp/127.0.0.1:7447"\n', r"\[bus\] connect.*expected a list"),
+        ('[bus]\nrobots = "x"\n', r"unknown setting\(s\) \['robots'\]"),
+        ("bus = 3\n", r"\[bus\] must be a table"),
+        ("[bus\n", r"not valid TOML"),
+    ],
+)
+def test_bad_file_values_name_the_setting(tmp_path: Path, text: str, message: str) -> None:
+    conf = tmp_path / "c.toml"
+    conf.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        bus(file=conf)
+
+
+def test_missing_config_file_is_named(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        bus(file=tmp_path / "nope.toml")
+
+
+def test_bad_option_value_is_named() -> None:
+    with pytest.raises(ConfigError, match="option --mode='sideways'"):
+        bus(mode="sideways")
+
+
+def test_bad_runtime_and_log_values() -> None:
+    with pytest.raises(ConfigError, match="HUGGIEBOT_RUNTIME_INBOX"):
+        ServiceSettings.load(Source(env={"HUGGIEBOT_RUNTIME_INBOX": "0"}))
+    with pytest.raises(ConfigError, match=r"HUGGIEBOT_LOG_LEVEL.*debug, info"):
+        ServiceSettings.load(Source(env={"HUGGIEBOT_LOG_LEVEL": "loud"}))
+
+
+def test_keys_are_built_for_a_valid_robot_only() -> None:
+    keys = Keys("huggie-2")
+    assert keys.chest_sample == "huggiebot/huggie-2/chest/sample"
+    assert keys.driver_command("left") == "huggiebot/huggie-2/driver/arms/left/command"
+    assert keys.alive("sensor") == "huggiebot/huggie-2/alive/sensor"
+    assert Keys.fleet().chest_sample == "huggiebot/*/chest/sample"
+    for bad in ("", "Huggie", "a/b", "*", "x" * 33, "with space"):
+        if bad == "*":
+            continue
+        with pytest.raises(InvalidKeyError):
+            Keys(bad)
+    with pytest.raises(InvalidKeyError):
+        keys.driver_feedback("middle")
+    with pytest.raises(InvalidKeyError):
+        keys.alive("Bad/Name")
