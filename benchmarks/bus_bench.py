@@ -118,7 +118,7 @@ def main() -> None:
     print(f"ChestSample encode+decode: {codec_us(20_000):.2f} us (target <= 10 us)")
     router_port = free_port()
     router = subprocess.Popen(
-        [sys.executable, "-m", "common.cli", "router", "--port", str(router_port)],
+        [sys.executable, "-m", "common.cli", "router", "--bus-port", str(router_port)],
         stderr=subprocess.DEVNULL,
     )
     time.sleep(1.0)

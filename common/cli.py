@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
     "bus": ("common.tools.bus", "look at the bus: list live services, echo or publish messages"),
     "config": ("common.tools.config_show", "show the effective configuration and every setting"),
+    "sensor": ("services.sensor.shell", "read the chest board (serial) and publish ChestSamples"),
 }
 
 EPILOG = """\
@@ -36,7 +37,11 @@ def _bus_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--config", type=Path, help="TOML configuration file")
     g.add_argument("--robot", help="robot id, the first part of every key (default huggie)")
     g.add_argument("--mode", help="Zenoh mode: peer, client or router")
-    g.add_argument("--port", help="loopback rendezvous port of the default endpoints (7447)")
+    g.add_argument(
+        "--bus-port",
+        dest="bus_port",
+        help="loopback rendezvous port of the default endpoints (7447)",
+    )
     g.add_argument("--connect", help="comma-separated endpoints to connect to")
     g.add_argument("--listen", help="comma-separated endpoints to listen on")
     g.add_argument("--log-format", dest="log_format", help="console or json")
@@ -46,9 +51,15 @@ def _bus_options(parser: argparse.ArgumentParser) -> None:
 def source_from(args: argparse.Namespace) -> Source:
     """The configuration layers for a parsed command line (options are text, like env)."""
     bus = {
-        name: getattr(args, name)
-        for name in ("robot", "mode", "port", "connect", "listen")
-        if getattr(args, name, None) is not None
+        name: getattr(args, attr)
+        for name, attr in (
+            ("robot", "robot"),
+            ("mode", "mode"),
+            ("port", "bus_port"),
+            ("connect", "connect"),
+            ("listen", "listen"),
+        )
+        if getattr(args, attr, None) is not None
     }
     log = {
         name.removeprefix("log_"): getattr(args, name)

@@ -104,6 +104,21 @@ class Tuple(Check):
 
 
 @dataclass(frozen=True, slots=True)
+class List(Check):
+    """A variable-length sequence of one element type, up to ``max_len`` items."""
+
+    item: Check
+    max_len: int
+
+    def __call__(self, value: Any) -> tuple[Any, ...]:
+        if not isinstance(value, list | tuple):
+            raise DecodeError(f"expected a list, got {type(value).__name__}")
+        if len(value) > self.max_len:
+            raise DecodeError(f"list of {len(value)} items exceeds {self.max_len}")
+        return tuple(self.item(v) for v in value)
+
+
+@dataclass(frozen=True, slots=True)
 class Mapping(Check):
     """A small str → scalar map (command parameters, fault counts, event details)."""
 

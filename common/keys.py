@@ -89,6 +89,10 @@ class Keys:
         return self._k("behavior/decision")
 
     @property
+    def behavior_wizard(self) -> str:
+        return self._k("behavior/wizard")
+
+    @property
     def behavior_say(self) -> str:
         return self._k("behavior/say")
 

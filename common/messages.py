@@ -26,6 +26,7 @@ from common.fields import (
     Bool,
     Check,
     Int,
+    List,
     Mapping,
     Optional,
     Real,
@@ -217,6 +218,39 @@ class BehaviorState(Message):
     t: Time
     state: Annotated[str, Text(32)]
     reason: Annotated[str, Text(256)]
+
+
+DECISION_MODES = ("discrete", "modal", "layered", "proactive", "wizard")
+
+
+@_message
+class BehaviorDecision(Message):
+    """One drawn response, with everything needed to analyse or replay it (Eq. 3)."""
+
+    KIND = "behavior_decision"
+    seq: Seq
+    t: Time
+    index: Annotated[int, Int()]  # the behavior instance's decision counter
+    trigger: Annotated[str, one_of(*GESTURES)]  # the detected user action
+    mode: Annotated[str, one_of(*DECISION_MODES)]
+    probabilities: Annotated[tuple[float, ...], Tuple(_Prob, len(GESTURES))]  # GESTURES order
+    draw: Annotated[float, Real(0.0, 1.0)]  # the uniform number that chose
+    chosen: Annotated[str, one_of(*GESTURES)]
+    excluded: Annotated[tuple[str, ...], List(one_of(*GESTURES), len(GESTURES))]
+
+
+WIZARD_ACTIONS = ("rub", "pat", "squeeze", "squeeze_start", "squeeze_stop", "release")
+
+
+@_message
+class WizardRequest(Message):
+    """An operator's trigger in Wizard-of-Oz mode (the elicitation study's setup)."""
+
+    KIND = "wizard_request"
+    seq: Seq
+    t: Time
+    action: Annotated[str, one_of(*WIZARD_ACTIONS)]
+    operator: Annotated[str, Text(64)]
 
 
 @_message

@@ -124,6 +124,7 @@ class Service:
         self._timers: list[_Timer] = []
         self._alive_watchers: list[tuple[str, Callable[[str, bool], None]]] = []
         self._on_start: list[Callable[[], None]] = []
+        self._threads: list[threading.Thread] = []
         self._declared: list[Any] = []
         self._inbox: queue.Queue[Any] = queue.Queue(maxsize=self.settings.runtime.inbox)
         self._stop = threading.Event()
@@ -154,6 +155,22 @@ class Service:
     def on_start(self, fn: Callable[[], None]) -> None:
         self._on_start.append(fn)
 
+    def thread(self, target: Callable[[threading.Event], None], name: str) -> None:
+        """Run ``target(stop_event)`` in a thread once the bus is up; joined at shutdown.
+
+        For blocking hardware reads (a serial port) that must not wait on the worker.
+        """
+        self._threads.append(
+            threading.Thread(target=self._guard_thread, args=(target,), name=name, daemon=True)
+        )
+
+    def _guard_thread(self, target: Callable[[threading.Event], None]) -> None:
+        try:
+            target(self._stop)
+        except Exception:
+            log.exception("thread failed; stopping the service")
+            self._stop.set()
+
     def watch_alive(self, handler: Callable[[str, bool], None], pattern: str = "*") -> None:
         """``handler(service, alive)`` whenever a liveliness token appears or vanishes."""
         self._alive_watchers.append((self.keys.alive(pattern), handler))
@@ -177,6 +194,8 @@ class Service:
             self.state = "running"
             for fn in self._on_start:
                 fn()
+            for thread in self._threads:
+                thread.start()
             self._loop()
         finally:
             self.state = "stopping"
@@ -307,6 +326,10 @@ class Service:
         )
 
     def _close(self) -> None:
+        self._stop.set()
+        for thread in self._threads:
+            if thread.is_alive():
+                thread.join(timeout=1.0)
         for entity in reversed(self._declared):
             try:
                 entity.undeclare()

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from common.codec import DecodeError, pack, unpack
-from common.fields import Array, Bool, Check, Int, Mapping, Optional, Real, Text, Tuple
+from common.fields import Array, Bool, Check, Int, List, Mapping, Optional, Real, Text, Tuple
 from common.messages import ChestSample, DepthFrame, Message, decode_any, message_types
 
 TYPES = sorted(message_types().items())
@@ -37,6 +37,8 @@ def strategy(check: Check) -> st.SearchStrategy[Any]:
         return st.none() | strategy(check.inner)
     if isinstance(check, Tuple):
         return st.tuples(*[strategy(check.item)] * check.length)
+    if isinstance(check, List):
+        return st.lists(strategy(check.item), max_size=check.max_len).map(tuple)
     if isinstance(check, Mapping):
         scalars = st.none() | st.booleans() | st.integers(-1000, 1000) | st.text(max_size=10)
         return st.dictionaries(st.text(max_size=10), scalars, max_size=5)

@@ -1,0 +1,1 @@
+"""The chest sensor service: reads the HuggieChest board over serial, publishes ChestSamples."""

@@ -1,0 +1,137 @@
+"""``huggiebot sensor``: the chest board on a serial port → ChestSamples on the bus."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+from common import logs
+from common.config import Source, load, setting
+from common.messages import ChestSample, SensorStatus
+from common.runtime import Service, ServiceSettings
+from services.sensor.core import SensorCore
+from services.sensor.protocol import Fault
+from services.sensor.serial_source import BAUD, SerialLines
+
+log = logging.getLogger("huggiebot.sensor")
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    port: str = setting("/dev/ttyACM0", "serial port of the chest board")
+    baud: int = setting(BAUD, "serial speed", lo=1200, hi=4_000_000)
+    min_rate_hz: float = setting(
+        40.0, "status flags the rate and logs a warning below this (the board sends ~45 Hz)", lo=0
+    )
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Read the HuggieChest board (BME680 pressure + MAX4466 microphone, ~45 Hz) from a serial "
+        "port and publish ChestSamples on huggiebot/<robot>/chest/sample, and a SensorStatus "
+        "every second on chest/status. Malformed lines are counted, never published; an absent "
+        "or unplugged port is retried."
+    )
+    parser.add_argument(
+        "--port", help="serial port (default /dev/ttyACM0; env HUGGIEBOT_SENSOR_PORT)"
+    )
+    parser.add_argument("--baud", help="serial speed (default 115200)")
+    parser.add_argument("--min-rate", dest="min_rate_hz", help="low-rate warning threshold, Hz")
+
+
+class SensorShell:
+    """Wires the serial reader, the core and the bus together."""
+
+    def __init__(self, service: Service, settings: SensorSettings) -> None:
+        self.service = service
+        self.settings = settings
+        self.core = SensorCore(min_rate_hz=settings.min_rate_hz)
+        self.lock = threading.Lock()
+        self.connected = False
+        self.was_low = False
+        self.samples = service.publisher(service.keys.chest_sample, ChestSample)
+        self.status = service.publisher(service.keys.chest_status, SensorStatus)
+        self.reader = SerialLines(
+            settings.port,
+            self.on_line,
+            self.on_state,
+            self.on_partial,
+            time.time,
+            baud=settings.baud,
+        )
+        service.every(1.0, self.publish_status)
+        service.status_detail = lambda: {"port": settings.port, "connected": self.connected}
+
+    def on_line(self, raw: bytes, arrival: float) -> None:
+        with self.lock:
+            out = self.core.feed(raw, arrival)
+        if out is None:
+            return
+        if isinstance(out, Fault):
+            n = self.core.faults[out.kind]
+            if n in (1, 10, 100, 1000) or n % 10000 == 0:
+                log.warning(
+                    "bad line from the chest board (%s, %d so far): %s", out.kind, n, out.detail
+                )
+            return
+        self.samples.put(
+            ChestSample(seq=out.seq, t=out.t, pressure_pa=out.pressure_pa, mic=out.mic)
+        )
+
+    def on_state(self, connected: bool, why: str) -> None:
+        self.connected = connected
+        (log.info if connected else log.warning)(
+            "chest board %s: %s", "connected" if connected else "disconnected", why
+        )
+
+    def on_partial(self) -> None:
+        with self.lock:
+            self.core.fault_partial()
+
+    def publish_status(self) -> None:
+        now = time.time()
+        with self.lock:
+            st = self.core.status(now, self.connected)
+        if st.rate_low and not self.was_low:
+            log.warning(
+                "chest board rate %.1f Hz is below %.1f Hz: gestures will be misread",
+                st.rate_hz,
+                self.settings.min_rate_hz,
+            )
+        elif self.was_low and not st.rate_low and self.connected:
+            log.info("chest board rate back to %.1f Hz", st.rate_hz)
+        self.was_low = st.rate_low
+        self.status.put(
+            SensorStatus(
+                seq=self.status.next_seq(),
+                t=now,
+                port=self.settings.port,
+                connected=self.connected,
+                rate_hz=st.rate_hz,
+                rate_low=st.rate_low,
+                samples=st.samples,
+                parse_errors={**st.faults, "board_resets": st.resets},
+            )
+        )
+
+
+def run(args: argparse.Namespace, source: Source) -> int:
+    overrides = {
+        k: getattr(args, k) for k in ("port", "baud", "min_rate_hz") if getattr(args, k, None)
+    }
+    source = Source(
+        file=source.file,
+        env=source.env,
+        overrides={**source.overrides, "sensor": overrides},
+        overrides_are_text=True,
+    )
+    settings = ServiceSettings.load(source)
+    sensor_settings = load(SensorSettings, "sensor", source)
+    logs.setup("sensor", settings.log)
+    service = Service("sensor", settings)
+    shell = SensorShell(service, sensor_settings)
+    service.thread(shell.reader.run, name="serial")
+    return service.run()
