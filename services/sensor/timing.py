@@ -4,8 +4,8 @@ The board stamps each sample with ``millis()``: a steady clock, but with its own
 wrap-around every 2^32 ms (49.7 days) and a restart at 0 when the board resets. Host arrival
 times are the truth for the origin but carry USB and scheduling jitter. So the mapping keeps
 ``offset = arrival - board_time`` at its lowest recent value (the least-delayed line is the
-best estimate), lets it creep up slowly so a board crystal running slow is followed, and starts
-afresh on a reset.
+best estimate) over a sliding window, so a board clock that runs slow or fast is followed
+within one window, and starts afresh on a reset.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 WRAP_MS = 2**32
 RESET_JUMP_S = 1.0  # board time going back more than this (and not a wrap) is a reset
-DRIFT_FOLLOW = 1e-3  # seconds per second the offset may creep up (1000 ppm, far above a crystal)
+OFFSET_WINDOW_S = 2.0  # the least-delayed line in this window sets the offset
 
 
 @dataclass
@@ -25,8 +25,8 @@ class BoardClock:
     offset: float | None = None
     last_ms: int | None = None
     wraps: int = 0
-    last_arrival: float = 0.0
     resets: int = 0
+    window: deque[tuple[float, float]] = field(default_factory=deque)  # (arrival, candidate)
 
     def reset(self) -> None:
         """The board restarted (a header arrived): forget the old origin."""
@@ -35,6 +35,7 @@ class BoardClock:
         self.offset = None
         self.last_ms = None
         self.wraps = 0
+        self.window.clear()
 
     def to_host(self, ms: int, arrival: float) -> float:
         if self.last_ms is not None and ms < self.last_ms:
@@ -44,13 +45,14 @@ class BoardClock:
                 self.reset()
         board_s = (ms + self.wraps * WRAP_MS) / 1000.0
         candidate = arrival - board_s
-        if self.offset is None:
-            self.offset = candidate
-        else:
-            crept = self.offset + DRIFT_FOLLOW * max(0.0, arrival - self.last_arrival)
-            self.offset = min(crept, candidate)
+        # a monotonic deque: its front is always the smallest candidate in the window
+        while self.window and self.window[-1][1] >= candidate:
+            self.window.pop()
+        self.window.append((arrival, candidate))
+        while self.window[0][0] < arrival - OFFSET_WINDOW_S:
+            self.window.popleft()
+        self.offset = self.window[0][1]
         self.last_ms = ms
-        self.last_arrival = arrival
         return board_s + self.offset
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -60,7 +61,7 @@ def test_samples_arrive_at_the_board_rate_with_the_values_sent(
         rate = (len(got) - first) / elapsed
         assert 43.0 <= rate <= 47.0, rate
         seqs = [m.seq for m in got]
-        assert all(b > a for a, b in zip(seqs, seqs[1:], strict=False))
+        assert all(b > a for a, b in itertools.pairwise(seqs))
         match_sent(got, board.sent)
         times = np.array([m.t for m in got])
         assert np.all(np.diff(times) > 0)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from services.sensor.core import Sample, SensorCore
 from services.sensor.protocol import Fault, format_line, header_line
 from services.sensor.timing import WRAP_MS, BoardClock, RateMeter
@@ -14,8 +16,8 @@ def test_board_time_follows_the_host_without_its_jitter() -> None:
     for k in range(200):
         jitter = 0.004 if k % 7 else 0.0  # most lines are a little late, some are on time
         ts.append(clock.to_host(k * 22, host0 + k * 0.022 + jitter))
-    steps = [b - a for a, b in zip(ts, ts[1:], strict=False)]
-    assert all(abs(s - 0.022) < 1e-4 for s in steps[10:])  # within the drift allowance
+    steps = [b - a for a, b in itertools.pairwise(ts)]
+    assert all(abs(s - 0.022) < 1e-6 for s in steps[10:])
     assert abs(ts[-1] - (host0 + 199 * 0.022)) < 1e-3
 
 
@@ -66,3 +68,10 @@ def test_low_rate_is_flagged_only_while_connected() -> None:
         core.feed(format_line(k * 45, 101_000, 3), k / 22)
     assert core.status(59 / 22, connected=True).rate_low
     assert not core.status(59 / 22, connected=False).rate_low
+
+
+def test_a_slow_board_clock_is_followed() -> None:
+    clock = BoardClock()
+    for k in range(1000):  # the board's crystal runs 0.5 % slow: 22 ms of board time per 22.11
+        t = clock.to_host(k * 22, 50.0 + k * 0.02211)
+    assert abs(t - (50.0 + 999 * 0.02211)) < 0.015
