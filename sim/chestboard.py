@@ -36,6 +36,7 @@ class Sent:
     ms: int
     pressure_pa: float
     mic: int
+    wall: float  # time.time() just after the line went into the pty
 
 
 @dataclass
@@ -165,7 +166,7 @@ class FakeChestBoard:
         if f.drop_fraction and self._rng.random() < f.drop_fraction:
             return
         if self._write(format_line(ms, pressure, mic)):
-            self.sent.append(Sent(ms, round(pressure, 2), mic))
+            self.sent.append(Sent(ms, round(pressure, 2), mic, time.time()))
 
     def _write(self, data: bytes) -> bool:
         if self._master is None:

@@ -6,10 +6,12 @@ import argparse
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from common import logs
 from common.config import Source, load, setting
+from common.fields import Scalar
 from common.messages import ChestSample, SensorStatus
 from common.runtime import Service, ServiceSettings
 from services.sensor.core import SensorCore
@@ -63,7 +65,8 @@ class SensorShell:
             baud=settings.baud,
         )
         service.every(1.0, self.publish_status)
-        service.status_detail = lambda: {"port": settings.port, "connected": self.connected}
+        self.publish_delays: deque[float] = deque(maxlen=2000)
+        service.status_detail = self.detail
 
     def on_line(self, raw: bytes, arrival: float) -> None:
         with self.lock:
@@ -80,6 +83,16 @@ class SensorShell:
         self.samples.put(
             ChestSample(seq=out.seq, t=out.t, pressure_pa=out.pressure_pa, mic=out.mic)
         )
+        self.publish_delays.append(time.time() - arrival)
+
+    def detail(self) -> dict[str, Scalar]:
+        """Port state and how long a line takes from the serial read to the bus (p50/p99)."""
+        delays = sorted(self.publish_delays)
+        out: dict[str, Scalar] = {"port": self.settings.port, "connected": self.connected}
+        if delays:
+            out["line_to_publish_p50_ms"] = round(delays[len(delays) // 2] * 1e3, 3)
+            out["line_to_publish_p99_ms"] = round(delays[int(len(delays) * 0.99)] * 1e3, 3)
+        return out
 
     def on_state(self, connected: bool, why: str) -> None:
         self.connected = connected

@@ -1,0 +1,121 @@
+"""Chest sensor figures: line parser throughput, and serial line in → sample on the bus.
+
+    uv run --all-extras python -m benchmarks.sensor_bench [--quick]
+
+The latency is measured from outside: the fake board notes the wall time of each line it
+writes into the pty; a subscriber on the bus notes when the matching ChestSample arrives. That
+includes the pty, the real `huggiebot sensor` process and one Zenoh hop, so it bounds the
+service's own line-in → published time from above.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import timeit
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._common import machine, pct
+from common.keys import Keys
+from common.messages import ChestSample, ServiceStatus
+from services.sensor.protocol import format_line, parse_line
+from sim.chestboard import FakeChestBoard
+from tests.helpers.bus_probe import Probe
+from tests.helpers.procs import free_port
+
+
+def parser_rate(n: int) -> float:
+    rng = np.random.default_rng(0)
+    lines = [
+        format_line(int(ms), float(p), int(m))
+        for ms, p, m in zip(
+            np.arange(n) * 22,
+            rng.uniform(95_000, 105_000, n),
+            rng.integers(0, 1024, n),
+            strict=True,
+        )
+    ]
+    best = min(timeit.repeat(lambda: [parse_line(line) for line in lines], number=1, repeat=5))
+    return n / best
+
+
+def ramp() -> Iterator[tuple[float, int]]:
+    i = 0
+    while True:
+        i += 1
+        yield 100_000.0 + (i % 50_000) * 0.01, i % 1024
+
+
+def line_to_bus(seconds: float) -> tuple[list[float], int, ServiceStatus | None]:
+    port = free_port()
+    env = {**os.environ, "HUGGIEBOT_PORT": str(port), "PYTHONUNBUFFERED": "1"}
+    with tempfile.TemporaryDirectory() as tmp:
+        link = Path(tmp) / "chest"
+        with FakeChestBoard(ramp(), link) as board:
+            sensor = subprocess.Popen(
+                [sys.executable, "-m", "common.cli", "sensor", "--port", str(link)],
+                env=env,
+                stderr=subprocess.DEVNULL,
+            )
+            try:
+                with (
+                    Probe(port, Keys("huggie").chest_sample, ChestSample) as probe,
+                    Probe(port, Keys("huggie").status("sensor"), ServiceStatus) as status,
+                ):
+                    arrivals: dict[tuple[float, int], float] = {}
+                    original = probe._on_sample
+
+                    def stamped(sample: object) -> None:
+                        original(sample)  # type: ignore[arg-type]
+                        last = probe.got[-1]
+                        arrivals[(round(last.pressure_pa, 2), last.mic)] = time.time()
+
+                    probe._sub.undeclare()
+                    probe._sub = probe._session.declare_subscriber(probe.key, stamped)
+                    time.sleep(3.0)  # the sensor connects
+                    start = len(board.sent)
+                    time.sleep(seconds)
+                    sent = board.sent[start:]
+                    time.sleep(1.2)
+                    last = status.snapshot()[-1] if status.snapshot() else None
+            finally:
+                sensor.terminate()
+                sensor.wait(timeout=5)
+    delays = [
+        arrivals[(s.pressure_pa, s.mic)] - s.wall
+        for s in sent
+        if (s.pressure_pa, s.mic) in arrivals
+    ]
+    return delays, len(sent), last
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--quick", action="store_true", help="a short smoke run")
+    args = parser.parse_args()
+    print(f"machine: {machine()}")
+    print(f"line parser: {parser_rate(50_000):,.0f} lines/s on one core (target >= 200,000)")
+    delays, sent, status = line_to_bus(5.0 if args.quick else 30.0)
+    if status is not None:
+        d = status.detail
+        print(
+            "inside the service, serial read -> handed to Zenoh (last 2000 lines): "
+            f"p50 {d.get('line_to_publish_p50_ms')} ms, p99 {d.get('line_to_publish_p99_ms')} ms"
+        )
+    print(
+        f"serial line in -> ChestSample received on the bus: p50 {pct(delays, 50) * 1e3:.2f} ms, "
+        f"p99 {pct(delays, 99) * 1e3:.2f} ms over {len(delays)}/{sent} lines (target p99 <= 2 ms)"
+    )
+
+
+if __name__ == "__main__":
+    main()
