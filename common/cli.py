@@ -19,6 +19,7 @@ from common.config import ConfigError, Source
 
 # name → (module, one-line help). Order is the order of --help.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("sim.launch", "run the whole robot in simulation on this machine"),
     "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
     "bus": ("common.tools.bus", "look at the bus: list live services, echo or publish messages"),
     "config": ("common.tools.config_show", "show the effective configuration and every setting"),
