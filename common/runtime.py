@@ -148,6 +148,13 @@ class Service:
         self._pubs.append(pub)
         return pub
 
+    def put(self, key: str, msg: Message) -> None:
+        """Publish on a key chosen at run time (e.g. one per robot of a fleet), counted."""
+        if self.session is None:
+            raise RuntimeError("put() before the service started")
+        self.session.put(key, msg.encode())
+        self.counters.published += 1
+
     def every(self, period_s: float, fn: Callable[[], None]) -> None:
         """Call ``fn`` on the worker every ``period_s`` seconds (wall-clock scheduling)."""
         self._timers.append(_Timer(period_s, fn))

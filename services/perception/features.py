@@ -1,0 +1,189 @@
+"""The 80 statistical features of a chest window, vectorised over many windows at once.
+
+One implementation serves training and the live service. A window is W samples of
+baseline-subtracted pressure (Pa) and microphone level (ADC counts) at the board's 45 Hz.
+
+60 features are the paper's ten statistics (sum, min, max, mean, median, std, variance,
+number of peaks, interquartile range, area under the curve) of pressure and mic and of their
+first and second time derivatives. Derivatives are central differences (one-sided at the two
+ends, ``numpy.gradient``'s rule), so all six series have W samples and are reduced together:
+that keeps one window's features at a few dozen array operations, which is what makes the
+live classifier fast. The paper does not list the other 20; ours, and why:
+
+- per signal (pressure, mic), 9 each:
+  ``rms`` (energy regardless of sign: a pat's mic bursts), ``skew`` (a squeeze rises slowly and
+  drops fast; pat blips are one-sided), ``kurtosis`` (impulsive pats vs smooth rubs),
+  ``crossings`` (sign changes of the detrended signal per second: rub and pat tempo),
+  ``slope`` (linear trend in units per second: a squeeze onset or release),
+  ``band_low`` / ``band_mid`` / ``band_high`` (share of spectral energy in 0.5-2 Hz, 2-5 Hz and
+  5-22.5 Hz: rub strokes are slow, pats are quick, taps and friction are broadband),
+  ``centroid`` (the spectral centre of mass in Hz);
+- two joint features: ``corr`` (pressure-mic correlation: a squeeze raises pressure with
+  little sound, a pat moves both together) and ``corr_dp_mic`` (correlation of the pressure
+  change magnitude with the mic level: pat impacts).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+RATE_HZ: Final = 45.0
+SIGNALS: Final = ("pressure", "mic")
+ORDERS: Final = ("x", "d1", "d2")
+STATS: Final = ("sum", "min", "max", "mean", "median", "std", "var", "peaks", "iqr", "auc")
+EXTRA_PER_SIGNAL: Final = (
+    "rms",
+    "skew",
+    "kurtosis",
+    "crossings",
+    "slope",
+    "band_low",
+    "band_mid",
+    "band_high",
+    "centroid",
+)
+JOINT: Final = ("corr", "corr_dp_mic")
+BANDS_HZ: Final = ((0.5, 2.0), (2.0, 5.0), (5.0, RATE_HZ / 2 + 0.01))
+PEAK_SIGMA: Final = 0.5  # a peak is a local maximum above mean + 0.5 std (noise is not a peak)
+
+FEATURE_NAMES: Final[tuple[str, ...]] = (
+    *(f"{sig}_{order}_{stat}" for order in ORDERS for sig in SIGNALS for stat in STATS),
+    *(f"{sig}_{extra}" for sig in SIGNALS for extra in EXTRA_PER_SIGNAL),
+    *(f"pressure_mic_{j}" for j in JOINT),
+)
+N_FEATURES: Final = len(FEATURE_NAMES)
+
+FloatArray = NDArray[np.float64]
+_EPS = 1e-12
+
+
+def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
+    """The paper's ten statistics along the last axis of ``x`` (..., L) → (..., 10).
+
+    One sort gives min, max and the quartiles (numpy's linear interpolation rule).
+    """
+    length = x.shape[-1]
+    srt = np.sort(x, axis=-1)
+    total = srt.sum(axis=-1)
+    mean = total / length
+    centred = x - mean[..., None]
+    var = (centred * centred).sum(axis=-1) / length
+    std = np.sqrt(var)
+    q25, median, q75 = (_quantile(srt, q) for q in (0.25, 0.5, 0.75))
+    mid = x[..., 1:-1]
+    is_peak = (
+        (mid > x[..., :-2]) & (mid >= x[..., 2:]) & (mid > (mean + PEAK_SIGMA * std)[..., None])
+    )
+    auc = (total - 0.5 * (x[..., 0] + x[..., -1])) * dt
+    return np.stack(
+        [
+            total,
+            srt[..., 0],
+            srt[..., -1],
+            mean,
+            median,
+            std,
+            var,
+            is_peak.sum(axis=-1),
+            q75 - q25,
+            auc,
+        ],
+        axis=-1,
+    )
+
+
+def _quantile(srt: FloatArray, q: float) -> FloatArray:
+    last = srt.shape[-1] - 1
+    pos = q * last
+    lo = int(pos)
+    frac = pos - lo
+    hi = min(lo + 1, last)
+    out: FloatArray = srt[..., lo] * (1.0 - frac) + srt[..., hi] * frac
+    return out
+
+
+def _gradient(x: FloatArray, rate_hz: float) -> FloatArray:
+    """Time derivative along the last axis: central inside, one-sided at the ends."""
+    g = np.empty_like(x)
+    g[..., 1:-1] = (x[..., 2:] - x[..., :-2]) * (rate_hz / 2.0)
+    g[..., 0] = (x[..., 1] - x[..., 0]) * rate_hz
+    g[..., -1] = (x[..., -1] - x[..., -2]) * rate_hz
+    return g
+
+
+@functools.cache
+def _spectral_weights(length: int) -> FloatArray:
+    """Columns: the three bands, frequency (for the centroid), and all (for the total)."""
+    freqs = np.fft.rfftfreq(length, d=1.0 / RATE_HZ)
+    cols = [((freqs >= lo) & (freqs < hi)).astype(np.float64) for lo, hi in BANDS_HZ]
+    weights = np.stack([*cols, freqs, np.ones_like(freqs)], axis=1)
+    weights[0] = 0.0  # the mean (DC) carries no tempo
+    return weights
+
+
+@functools.cache
+def _time_axis(length: int) -> tuple[FloatArray, float]:
+    tt = np.arange(length, dtype=np.float64) / RATE_HZ
+    tc = tt - tt.mean()
+    return tc, float((tc * tc).sum())
+
+
+def _extras(x: FloatArray) -> FloatArray:
+    """The nine added statistics of each signal: x (n, 2, W) → (n, 2, 9)."""
+    length = x.shape[-1]
+    centred = x - x.mean(axis=-1, keepdims=True)
+    c2 = centred * centred
+    var = c2.mean(axis=-1)
+    flat = var <= _EPS
+    inv_var = 1.0 / np.where(flat, 1.0, var)
+    skew = (c2 * centred).mean(axis=-1) * inv_var**1.5
+    kurt = (c2 * c2).mean(axis=-1) * inv_var * inv_var - 3.0
+    skew[flat] = 0.0
+    kurt[flat] = 0.0
+    rms = np.sqrt((x * x).mean(axis=-1))
+    tc, tc2 = _time_axis(length)
+    slope = (centred * tc).sum(axis=-1) / tc2
+    detrended = centred - slope[..., None] * tc
+    signs = np.signbit(detrended)
+    crossings = (signs[..., 1:] != signs[..., :-1]).sum(axis=-1) * (RATE_HZ / (length - 1))
+    spectrum = np.fft.rfft(detrended, axis=-1)
+    power = spectrum.real**2 + spectrum.imag**2
+    sums = power @ _spectral_weights(length)  # (..., 5)
+    total = sums[..., 4:5] + _EPS
+    shares = sums[..., :4] / total  # three band shares and the centroid
+    return np.concatenate([np.stack([rms, skew, kurt, crossings, slope], axis=-1), shares], axis=-1)
+
+
+def _corr(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Pearson correlation along the last axis; 0 where either side is flat."""
+    ac = a - a.mean(axis=-1, keepdims=True)
+    bc = b - b.mean(axis=-1, keepdims=True)
+    denom = np.sqrt((ac * ac).sum(axis=-1) * (bc * bc).sum(axis=-1))
+    flat = denom <= _EPS
+    out: FloatArray = (ac * bc).sum(axis=-1) / np.where(flat, 1.0, denom)
+    out[flat] = 0.0
+    return out
+
+
+def extract(windows: NDArray[np.floating], rate_hz: float = RATE_HZ) -> FloatArray:
+    """Features of ``windows`` (n, W, 2) [pressure, mic] → (n, 80), in FEATURE_NAMES order."""
+    if windows.ndim != 3 or windows.shape[2] != 2 or windows.shape[1] < 8:
+        raise ValueError(f"windows must be (n, W>=8, 2), got {windows.shape}")
+    if rate_hz != RATE_HZ:
+        raise ValueError(f"features are defined at {RATE_HZ} Hz, not {rate_hz}")
+    dt = 1.0 / rate_hz
+    n = windows.shape[0]
+    series = np.empty((n, 6, windows.shape[1]), dtype=np.float64)
+    series[:, 0:2] = np.moveaxis(windows, 2, 1)
+    series[:, 2:4] = _gradient(series[:, 0:2], rate_hz)
+    series[:, 4:6] = _gradient(series[:, 2:4], rate_hz)
+    x = series[:, 0:2]
+    paper = _ten_stats(series, dt).reshape(n, -1)
+    extras = _extras(x).reshape(n, -1)
+    pairs_a = np.stack([series[:, 0], np.abs(series[:, 2])], axis=1)
+    joint = _corr(pairs_a, series[:, 1:2])
+    return np.concatenate([paper, extras, joint], axis=1)
