@@ -1,0 +1,171 @@
+"""``huggiebot perception``: chest samples → contact events and gesture estimates.
+
+One process can serve a fleet: with ``--all-robots`` it follows ``huggiebot/*/chest/sample``
+and keeps one stream per robot id, publishing under each robot's own keys.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from dataclasses import dataclass, field, replace
+
+from common import logs
+from common.config import Source, load, setting
+from common.fields import Scalar
+from common.keys import Keys, robot_of
+from common.messages import ChestSample, ContactEvent, GestureEstimate
+from common.runtime import Service, ServiceSettings
+from services.perception.classify import Classifier, load_classifier
+from services.perception.model_file import ModelFileError
+from services.perception.stream import ChestStream, Contact, StreamSettings, Window
+
+log = logging.getLogger("huggiebot.perception")
+
+
+@dataclass(frozen=True)
+class PerceptionSettings:
+    model: str = setting("models/gesture.onnx", "gesture model file written by 'huggiebot train'")
+    all_robots: bool = setting(False, "serve every robot id on the bus, not only ours")
+    step: int = setting(10, "classify every N samples (the paper: 10, about 4.5 Hz)", lo=1, hi=1000)
+    stale_s: float = setting(0.5, "no chest sample for this long: the stream is stale", lo=0.05)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Classify the chest stream into hold, rub, pat and squeeze with the model from "
+        "'huggiebot train'. Publishes ContactEvent on perception/contact (contact on, then on "
+        "with the baseline after 150 samples, then off) and GestureEstimate on "
+        "perception/gesture every 10 samples during contact."
+    )
+    parser.add_argument("--model", help="model file (default models/gesture.onnx)")
+    parser.add_argument(
+        "--all-robots",
+        dest="all_robots",
+        action="store_const",
+        const="true",
+        help="serve every robot on the bus",
+    )
+
+
+@dataclass
+class RobotStream:
+    keys: Keys
+    stream: ChestStream
+    last_arrival: float = 0.0
+    stale: bool = False
+    published_seq: dict[str, int] = field(default_factory=dict)
+
+
+class PerceptionShell:
+    def __init__(self, service: Service, settings: PerceptionSettings, classifier: Classifier):
+        self.service = service
+        self.settings = settings
+        self.classifier = classifier
+        self.stream_settings = StreamSettings(window=classifier.window, step=settings.step)
+        self.robots: dict[str, RobotStream] = {}
+        keys = Keys.fleet() if settings.all_robots else service.keys
+        service.subscribe(keys.chest_sample, ChestSample, self.on_sample)
+        service.every(0.1, self.check_stale)
+        service.status_detail = self.detail
+
+    def robot(self, key: str) -> RobotStream:
+        robot = robot_of(key)
+        found = self.robots.get(robot)
+        if found is None:
+            found = RobotStream(Keys(robot), ChestStream(self.stream_settings))
+            self.robots[robot] = found
+            log.info("following the chest stream of robot %s", robot)
+        return found
+
+    def on_sample(self, msg: ChestSample, key: str) -> None:
+        arrival = time.monotonic()
+        rs = self.robot(key)
+        rs.last_arrival = arrival
+        if rs.stale:
+            rs.stale = False
+            log.info("chest stream of %s is back", rs.keys.robot)
+        for out in rs.stream.feed(msg.seq, msg.t, msg.pressure_pa, float(msg.mic)):
+            if isinstance(out, Contact):
+                self.publish_contact(rs, out)
+            else:
+                self.publish_gesture(rs, out, arrival)
+
+    def _seq(self, rs: RobotStream, kind: str) -> int:
+        rs.published_seq[kind] = rs.published_seq.get(kind, 0) + 1
+        return rs.published_seq[kind]
+
+    def publish_contact(self, rs: RobotStream, c: Contact) -> None:
+        self.service.put(
+            rs.keys.perception_contact,
+            ContactEvent(
+                seq=self._seq(rs, "contact"),
+                t=c.t,
+                on=c.on,
+                baseline_pa=c.baseline_pa,
+                baseline_mic=c.baseline_mic,
+            ),
+        )
+
+    def publish_gesture(self, rs: RobotStream, w: Window, arrival: float) -> None:
+        (est,) = self.classifier.classify(w.samples[None])
+        self.service.put(
+            rs.keys.perception_gesture,
+            GestureEstimate(
+                seq=self._seq(rs, "gesture"),
+                t=w.t,
+                window_end_seq=w.end_seq,
+                label=est.label,
+                probabilities=est.probabilities,
+                latency_ms=(time.monotonic() - arrival) * 1e3,
+                gap=w.gap,
+            ),
+        )
+
+    def check_stale(self) -> None:
+        now = time.monotonic()
+        for rs in self.robots.values():
+            if not rs.stale and now - rs.last_arrival > self.settings.stale_s:
+                rs.stale = True
+                log.warning(
+                    "chest stream of %s is stale: no sample for %.1f s",
+                    rs.keys.robot,
+                    now - rs.last_arrival,
+                )
+
+    def detail(self) -> dict[str, Scalar]:
+        stale = sorted(r for r, s in self.robots.items() if s.stale)
+        return {
+            "robots": len(self.robots),
+            "stale": ",".join(stale)[:200],
+            "gaps": sum(s.stream.gaps for s in self.robots.values()),
+            "model": self.settings.model[-200:],
+        }
+
+
+def run(args: argparse.Namespace, source: Source) -> int:
+    overrides = {k: getattr(args, k) for k in ("model", "all_robots") if getattr(args, k, None)}
+    source = replace(source, overrides={**source.overrides, "perception": overrides})
+    settings = ServiceSettings.load(source)
+    perception = load(PerceptionSettings, "perception", source)
+    logs.setup("perception", settings.log)
+    try:
+        classifier = load_classifier(perception.model)
+    except ModelFileError as exc:
+        log.error("%s", exc)
+        return 2
+    meta = classifier.model.meta
+    log.info(
+        "model %s: W=%d O=%d T=%.2f, classes %s, trained %s (%s)",
+        perception.model,
+        meta.window,
+        meta.overlap,
+        meta.threshold,
+        list(meta.classes),
+        meta.created,
+        meta.protocol,
+    )
+    service = Service("perception", settings)
+    PerceptionShell(service, perception, classifier)
+    return service.run()
