@@ -31,7 +31,9 @@ class Int(Check):
 
     def __call__(self, value: Any) -> int:
         if type(value) is not int:
-            raise DecodeError(f"expected an integer, got {type(value).__name__}")
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise DecodeError(f"expected an integer, got {type(value).__name__}")
+            value = int(value)
         if not self.lo <= value <= self.hi:
             raise DecodeError(f"{value} is outside [{self.lo}, {self.hi}]")
         return value
@@ -45,7 +47,7 @@ class Real(Check):
     def __call__(self, value: Any) -> float:
         kind = type(value)
         if kind is not float:
-            if kind is not int:
+            if kind is bool or not isinstance(value, float | int | np.floating | np.integer):
                 raise DecodeError(f"expected a number, got {kind.__name__}")
             value = float(value)
         if not self.lo <= value <= self.hi:  # also rejects NaN
