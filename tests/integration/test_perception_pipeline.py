@@ -1,0 +1,133 @@
+"""Fake chest board → real `huggiebot sensor` → real `huggiebot perception`, on a real bus."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.keys import Keys
+from common.messages import ContactEvent, GestureEstimate
+from services.perception.classify import load_classifier
+from services.perception.dataset import find_hug
+from services.perception.evaluate import detect
+from services.perception.recordings import Recording, read_recordings
+from services.perception.train_cli import fit_and_save
+from services.perception.training import Config, FeatureCache
+from sim.chestboard import FakeChestBoard
+from sim.touch.corpus import write_corpus
+from sim.touch.labels import Action
+from sim.touch.model import simulate_hug
+from sim.touch.person import sample_person
+from sim.touch.script import instructed_hug_script
+from tests.helpers.bus_probe import Probe
+from tests.helpers.procs import Procs, wait_until
+
+pytestmark = pytest.mark.integration
+KEYS = Keys("huggie")
+SPEEDUP = 3.0  # the board runs 3x faster than real time: the logic counts samples, not seconds
+# The accuracy this pipeline must reach on a fresh person (paper's definition), stated from
+# the calibration in docs/perception.md with a margin for a single person's variation.
+MIN_ACCURACY = 0.7
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("model")
+    corpus = write_corpus(root / "corpus", users=8, hugs=16, seed=11)
+    recs = list(read_recordings(corpus).recordings)
+    cache = FeatureCache(recs, [find_hug(r) for r in recs])
+    path = root / "gesture.onnx"
+    fit_and_save(
+        cache,
+        Config(50, 37, 0.75),
+        trees=40,
+        seed=0,
+        path=path,
+        data_sha="test",
+        protocol="test",
+        notes="",
+    )
+    return path
+
+
+def scripted_hugs(actions: list[Action], seed: int) -> tuple[list[Recording], list[np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    person = sample_person(rng, person_id="fresh")
+    recs, traces = [], []
+    for i, action in enumerate(actions):
+        trace = simulate_hug(person, instructed_hug_script(person, action, rng), rng)
+        recs.append(
+            Recording(
+                f"H{i}",
+                "fresh",
+                action.value,
+                trace.t,
+                trace.pressure_pa,
+                trace.mic.astype(np.float64),
+                (),
+                (),
+            )
+        )
+        traces.append(np.stack([trace.pressure_pa, trace.mic], axis=1))
+    return recs, traces
+
+
+def board_source(traces: list[np.ndarray], go: threading.Event) -> Iterator[tuple[float, int]]:
+    """Nobody touches the chamber until ``go``; then the hugs, two seconds apart."""
+    rest = float(traces[0][0, 0])
+    while not go.is_set():
+        yield rest, 3
+    for _ in range(int(1.5 * 45)):
+        yield rest, 3
+    for trace in traces:
+        for p, m in trace:
+            yield float(p), int(m)
+        for _ in range(2 * 45):
+            yield float(trace[-1, 0]), 3
+    while True:
+        yield rest, 3
+
+
+def test_scripted_hugs_are_classified_live_as_offline(
+    procs: Procs, tmp_path: Path, bus_port: int, model: Path
+) -> None:
+    actions = [Action.PAT, Action.SQUEEZE]
+    recs, traces = scripted_hugs(actions, seed=2024)
+    clf = load_classifier(str(model))
+    offline = [[d.label for d in detect(r, clf)] for r in recs]
+    go = threading.Event()
+    board = FakeChestBoard(board_source(traces, go), tmp_path / "chest", rate_hz=45.0 * SPEEDUP)
+    with (
+        board,
+        Probe(bus_port, KEYS.perception_gesture, GestureEstimate) as gestures,
+        Probe(bus_port, KEYS.perception_contact, ContactEvent) as contacts,
+    ):
+        procs.huggiebot("sensor", "--port", str(board.link), name="sensor")
+        perception = procs.huggiebot("perception", "--model", str(model), name="perception")
+        perception.wait_for_output("bus open", timeout=20)
+        procs.started[0].wait_for_output("chest board connected", timeout=20)
+        time.sleep(1.0)  # perception learns the resting pressure
+        go.set()
+        total = sum(len(t) for t in traces) + 45 * 6
+        wait_until(
+            lambda: len([c for c in contacts.snapshot() if not c.on]) >= len(actions),
+            timeout=total / (45 * SPEEDUP) + 20,
+        )
+        time.sleep(0.5)
+        got, events = gestures.snapshot(), contacts.snapshot()
+    offs = [c.t for c in events if not c.on]
+    ons = [c.t for c in events if c.on and c.baseline_pa is None]
+    assert len(ons) == len(offs) == len(actions)
+    for i, action in enumerate(actions):
+        live = [g.label for g in got if ons[i] <= g.t <= offs[i]]
+        assert live, f"no gesture estimates during hug {i}"
+        accuracy = sum(label in (action.value, "hold") for label in live) / len(live)
+        assert accuracy >= MIN_ACCURACY, (action, accuracy, live)
+        same = sum(a == b for a, b in zip(live, offline[i], strict=False))
+        assert same / max(len(live), len(offline[i])) >= 0.9, (live, offline[i])
+    assert not any(g.gap for g in got)
