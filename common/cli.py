@@ -20,10 +20,20 @@ from common.config import ConfigError, Source
 # name → (module, one-line help). Order is the order of --help.
 COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim.launch", "run the whole robot in simulation on this machine"),
+    "synth": ("sim.synth_cli", "simulated chest data: a labelled corpus, and its figures"),
     "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
     "bus": ("common.tools.bus", "look at the bus: list live services, echo or publish messages"),
     "config": ("common.tools.config_show", "show the effective configuration and every setting"),
     "sensor": ("services.sensor.shell", "read the chest board (serial) and publish ChestSamples"),
+    "perception": ("services.perception.shell", "classify the chest stream: contact and gestures"),
+    "train": ("services.perception.train_cli", "train the gesture classifier on a corpus"),
+    "evaluate": ("services.perception.evaluate", "run the live classifier over recordings"),
+    "behavior": ("services.behavior.shell", "the hug state machine and Eq. 3 responses ('table')"),
+    "wizard": ("services.behavior.wizard", "Wizard-of-Oz operator console: trigger the responses"),
+    "vision": ("services.vision.shell", "find the user in depth: distance, height, approach"),
+    "camera-sim": ("sim.camera.publish", "publish a simulated camera scenario on camera/depth"),
+    "arms": ("services.arms.shell", "the JACO hug controller: arm commands in, joint velocities"),
+    "arms-sim": ("sim.arms.service", "two simulated JACO arms and a person, as the arm driver"),
 }
 
 EPILOG = """\

@@ -34,9 +34,10 @@ class Int(Check):
             if isinstance(value, bool) or not isinstance(value, int | np.integer):
                 raise DecodeError(f"expected an integer, got {type(value).__name__}")
             value = int(value)
-        if not self.lo <= value <= self.hi:
-            raise DecodeError(f"{value} is outside [{self.lo}, {self.hi}]")
-        return value
+        number: int = value
+        if not self.lo <= number <= self.hi:
+            raise DecodeError(f"{number} is outside [{self.lo}, {self.hi}]")
+        return number
 
 
 @dataclass(frozen=True, slots=True)

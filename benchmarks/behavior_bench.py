@@ -1,0 +1,283 @@
+"""Behavior figures: event in → command out, inside the service, and the core's step alone.
+
+    uv run python -m benchmarks.behavior_bench [--events N] [--rate HZ]
+
+A real behavior shell runs on a real Zenoh session in this process (its worker on a thread).
+A driver process (this script with ``--drive``) stands in for vision, perception and the arms:
+it walks the shell into a hug, then publishes GestureEstimates ("rub"), each stamped 3 s of
+message time after the last, so every one is past the 2.5 s ignore window and gets a fresh
+Eq. 3 draw. In this process, timed with perf_counter: from the shell's GestureEstimate handler
+being entered (after the runtime decoded the message) to ``Publisher.put`` of the ArmCommand
+returning (handed to Zenoh): the message → event mapping, ``core.step`` (which here also closes
+the previous ignore window) and building the command. The shell publishes arm commands before
+the records (decision, state changes) and their log lines. Draws of "hold" publish no command
+and are not counted. Measured with the service's INFO log lines formatted (into /dev/null) and
+with logging off. The driver times the round trip: gesture put → its ArmCommand received.
+Also ``core.step`` alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from importlib.metadata import version
+from typing import Any
+
+import zenoh
+
+from benchmarks._common import machine, pct
+from common.bus import open_session
+from common.config import BusSettings
+from common.keys import Keys
+from common.logs import ConsoleFormatter
+from common.messages import (
+    ArmCommand,
+    ArmEvent,
+    BehaviorState,
+    ContactEvent,
+    GestureEstimate,
+    Message,
+    UserObservation,
+)
+from common.runtime import Service, ServiceSettings
+from services.behavior import core, eq3
+from services.behavior.shell import BehaviorServiceSettings, BehaviorShell, prepare
+from services.behavior.speech import Speaker
+from tests.helpers.procs import free_port, wait_until
+
+KEYS = Keys("bench")
+GAP_S = 3.0  # message time between gestures: longer than the 2.5 s ignore window
+
+
+class TimedShell(BehaviorShell):
+    """The real shell, with perf_counter taken at the handler and after the command's put."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.entered: float | None = None
+        self.samples: list[float] = []
+
+    def on_gesture(self, m: GestureEstimate, key: str) -> None:
+        self.entered = time.perf_counter()
+        super().on_gesture(m, key)
+        self.entered = None
+
+    def send_arm(self, c: core.ArmCommand) -> None:
+        super().send_arm(c)
+        if self.entered is not None:
+            self.samples.append(time.perf_counter() - self.entered)
+
+
+# ------------------------------------------------------------------------- the driver process
+
+
+class Driver:
+    """Vision, perception and the arms: publishes their messages, hears the arm commands."""
+
+    def __init__(self, port: int) -> None:
+        self.session = open_session(BusSettings(robot="bench", port=port))
+        self.pubs: dict[str, zenoh.Publisher] = {}
+        self.seq = 0
+        self.phase = ""
+        self.sent: dict[float, float] = {}  # gesture message t → perf_counter at put
+        self.heard: list[tuple[float, bytes]] = []  # decoded afterwards: keep the GIL free
+        self.subs = [
+            self.session.declare_subscriber(KEYS.arms_command, self._on_command),
+            self.session.declare_subscriber(KEYS.behavior_state, self._on_state),
+        ]
+
+    def put(self, key: str, msg: Message) -> None:
+        if key not in self.pubs:
+            self.pubs[key] = self.session.declare_publisher(key)
+        self.pubs[key].put(msg.encode())
+
+    def next(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def user(self, t: float, approaching: bool) -> None:
+        m = UserObservation(
+            seq=self.next(),
+            t=t,
+            present=True,
+            track_id=1,
+            distance_m=1.0,
+            height_m=1.7,
+            speed_mps=0.3,
+            approaching=approaching,
+            in_personal_space=True,
+            bbox=(0, 0, 100, 400),
+        )
+        self.put(KEYS.vision_user, m)
+
+    def gesture(self, t: float) -> None:
+        m = GestureEstimate(
+            seq=self.next(),
+            t=t,
+            window_end_seq=self.seq,
+            label="rub",
+            probabilities=(0.1, 0.7, 0.1, 0.1),
+            latency_ms=1.0,
+            gap=False,
+        )
+        self.sent[t] = time.perf_counter()
+        self.put(KEYS.perception_gesture, m)
+
+    def into_a_hug(self, t0: float) -> None:
+        deadline = time.monotonic() + 10
+        while self.phase != "inviting":  # until the two processes have met
+            if time.monotonic() > deadline:
+                raise RuntimeError("the behavior shell never invited")
+            self.user(t0, False)
+            time.sleep(0.05)
+        self.user(t0 + 0.1, False)
+        self.user(t0 + 0.2, True)
+        wait_until(lambda: self.phase == "closing", 5)
+        closed = ArmEvent(seq=self.next(), t=t0 + 0.3, command_id="", kind="closed", detail={})
+        self.put(KEYS.arms_event, closed)
+        contact = ContactEvent(
+            seq=self.next(), t=t0 + 0.4, on=True, baseline_pa=1e5, baseline_mic=9.0
+        )
+        self.put(KEYS.perception_contact, contact)
+        wait_until(lambda: self.phase == "hugging", 5)
+
+    def wire(self) -> list[float]:
+        """Gesture put → its ArmCommand received (the command carries the gesture's t)."""
+        out = []
+        for arrived, payload in self.heard:
+            m = ArmCommand.decode(payload)
+            start = self.sent.get(m.t)
+            if m.kind == "gesture" and start is not None:
+                out.append(arrived - start)
+        return out
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        self.heard.append((time.perf_counter(), sample.payload.to_bytes()))
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        self.phase = BehaviorState.decode(sample.payload.to_bytes()).state
+
+    def close(self) -> None:
+        for sub in self.subs:
+            sub.undeclare()
+        for pub in self.pubs.values():
+            pub.undeclare()
+        self.session.close()
+
+
+def drive(port: int, events: int, rate: float) -> None:
+    """The child process: a hug, then ``events`` gestures at ``rate``; prints the round trips."""
+    driver = Driver(port)
+    try:
+        t0 = time.time()
+        driver.into_a_hug(t0)
+        start = time.perf_counter()
+        for i in range(events):
+            delay = start + i / rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            driver.gesture(t0 + 1.0 + GAP_S * i)
+        time.sleep(0.5)
+        print(json.dumps(driver.wire()))
+    finally:
+        driver.close()
+
+
+# ------------------------------------------------------------------------ the service process
+
+
+def start_service(port: int) -> tuple[Service, TimedShell, threading.Thread]:
+    settings = ServiceSettings(bus=BusSettings(robot="bench", port=port))
+    service = Service("behavior", settings)
+    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), speak="log"))
+    shell = TimedShell(service, prepared, Speaker("log"))
+    worker = threading.Thread(target=service.run, kwargs={"install_signals": False}, daemon=True)
+    worker.start()
+    wait_until(lambda: service.state == "running", 10)
+    return service, shell, worker
+
+
+def service_figures(events: int, rate: float, log_lines: bool) -> dict[str, list[float]]:
+    root = logging.getLogger()
+    sink = open(os.devnull, "w")  # noqa: SIM115 (closed below)
+    handler = logging.StreamHandler(sink)
+    handler.setFormatter(ConsoleFormatter("behavior"))
+    root.addHandler(handler)
+    root.setLevel(logging.INFO if log_lines else logging.CRITICAL)
+    port = free_port()
+    service, shell, worker = start_service(port)
+    args = ["--drive", "--port", str(port), "--events", str(events), "--rate", str(rate)]
+    try:
+        child = subprocess.run(
+            [sys.executable, "-m", "benchmarks.behavior_bench", *args],
+            capture_output=True,
+            text=True,
+            timeout=60 + events / rate,
+            check=True,
+        )
+    finally:
+        service.stop()
+        worker.join(5)
+        root.removeHandler(handler)
+        sink.close()
+    return {"handler": shell.samples, "wire": json.loads(child.stdout.splitlines()[-1])}
+
+
+def core_figures(events: int) -> list[float]:
+    """``step`` on the service's path: a rub every 3 s of message time, each answered afresh."""
+    b = core.Behavior(eq3.load_model(), core.BehaviorSettings(), seed=1)
+    for setup in (
+        core.ServicesReady(0.0),
+        core.UserSeen(1.0, True, 1.0, 1.7, False, True),
+        core.UserSeen(1.1, True, 1.0, 1.7, False, True),
+        core.UserSeen(1.2, True, 1.0, 1.7, True, True),
+        core.ArmEvent(2.0, "closed"),
+        core.ContactOn(3.0, has_baseline=True),
+    ):
+        b.handle(setup)
+    state, out = b.state, []
+    for i in range(events):
+        event = core.GestureDetected(4.0 + GAP_S * i, "rub")
+        began = time.perf_counter()
+        state, _ = core.step(state, event)
+        out.append(time.perf_counter() - began)
+    return out
+
+
+def line(name: str, values: list[float]) -> str:
+    us = [v * 1e6 for v in values]
+    return (
+        f"{name:<48} n={len(us):>5}  median {statistics.median(us):7.1f} µs  "
+        f"p99 {pct(us, 99):7.1f} µs  max {max(us):8.1f} µs"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--events", type=int, default=3000, help="gestures per service run")
+    parser.add_argument("--rate", type=float, default=250.0, help="gestures per second")
+    parser.add_argument("--drive", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.drive:
+        drive(args.port, args.events, args.rate)
+        return
+    print(f"machine: {machine()}")
+    print(f"eclipse-zenoh {version('eclipse-zenoh')}, peer mode, 127.0.0.1, two processes")
+    print(line("core.step alone, same path", core_figures(20_000)))
+    for log_lines in (True, False):
+        got = service_figures(args.events, args.rate, log_lines)
+        label = "INFO log lines" if log_lines else "logging off"
+        print(line(f"handler → ArmCommand put, {label}", got["handler"]))
+        print(line(f"gesture → ArmCommand round trip, {label}", got["wire"]))
+
+
+if __name__ == "__main__":
+    main()

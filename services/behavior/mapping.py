@@ -1,0 +1,207 @@
+"""The behavior shell's pure half: bus messages → core events, core commands → bus messages.
+
+Nothing here touches the bus or reads a clock; the shell passes in what it needs (sequence
+numbers, command ids, monotonic readings), so every translation is tested without Zenoh.
+
+Time base. Core events built from a message carry that message's own ``t`` (the source's
+timestamp). Events the shell makes up — Ticks, ServicesReady/ServiceLost from liveliness —
+need a "now" in the same time base even when no message arrives. :class:`MessageClock` gives
+it: the latest message time seen, advanced by the monotonic time elapsed since that message
+arrived, and never going backwards. Before the first message it is the service's wall clock
+at start (every source on a live robot stamps Unix time), so the timers keep running through
+silence — which is exactly when the staleness check has to fire — while a replay, whose
+messages carry their recorded times, drives the same timers from its own time line.
+"""
+
+from __future__ import annotations
+
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Literal, TypeGuard
+
+from common import messages as msg
+from services.behavior import core, eq3
+
+# --------------------------------------------------------------------------- messages → events
+
+
+def contact_event(m: msg.ContactEvent) -> core.ContactOn | core.ContactOff:
+    """Contact on counts as the hug's start only once perception has taken its baseline."""
+    if m.on:
+        return core.ContactOn(m.t, has_baseline=m.baseline_pa is not None)
+    return core.ContactOff(m.t)
+
+
+def gesture_event(m: msg.GestureEstimate) -> core.GestureDetected:
+    label = m.label
+    if not eq3.is_gesture(label):  # the message check already refuses this
+        raise ValueError(f"gesture label {label!r} is not one of {eq3.GESTURES}")
+    return core.GestureDetected(m.t, label, dict(zip(msg.GESTURES, m.probabilities, strict=True)))
+
+
+def user_event(m: msg.UserObservation) -> core.UserSeen | core.UserGone:
+    if not m.present:
+        return core.UserGone(m.t)
+    return core.UserSeen(
+        m.t,
+        present=True,
+        distance_m=m.distance_m,
+        height_m=m.height_m,
+        approaching=m.approaching,
+        in_personal_space=m.in_personal_space,
+    )
+
+
+_ARM_EVENT_KINDS: frozenset[str] = frozenset(typing.get_args(core.ArmEventKind))
+
+
+def _is_arm_event_kind(kind: str) -> TypeGuard[core.ArmEventKind]:
+    return kind in _ARM_EVENT_KINDS
+
+
+def arm_event(m: msg.ArmEvent) -> core.ArmEvent:
+    kind = m.kind
+    if not _is_arm_event_kind(kind):
+        raise ValueError(f"arm event kind {kind!r} is unknown to the behavior core")
+    return core.ArmEvent(m.t, kind, dict(m.detail))
+
+
+def _is_wizard_action(action: str) -> TypeGuard[core.WizardAction]:
+    return action in core.WIZARD_ACTIONS
+
+
+def wizard_event(m: msg.WizardRequest) -> core.WizardTrigger:
+    action = m.action
+    if not _is_wizard_action(action):
+        raise ValueError(f"wizard action {action!r} is not one of {core.WIZARD_ACTIONS}")
+    return core.WizardTrigger(m.t, action, m.operator)
+
+
+def chest_problem(m: msg.SensorStatus) -> str | None:
+    """What is wrong with the chest data, if anything (the paper's pilot lesson: a silently
+    halved sample rate made the robot feel random)."""
+    if not m.connected:
+        return f"chest board disconnected ({m.port})"
+    if m.rate_low:
+        return f"chest sample rate low ({m.rate_hz:.1f} Hz)"
+    return None
+
+
+# --------------------------------------------------------------------------- commands → messages
+
+
+def command_id(run: str, seq: int) -> str:
+    """Unique per command and per run, so the arms' events can be matched to what we sent."""
+    return f"{run}-b{seq}"
+
+
+def arm_command_message(c: core.ArmCommand, seq: int, run: str) -> msg.ArmCommand:
+    return msg.ArmCommand(
+        seq=seq, t=c.t, id=command_id(run, seq), kind=c.kind, params=dict(c.params)
+    )
+
+
+def speech_message(c: core.Say, seq: int) -> msg.Speech:
+    return msg.Speech(seq=seq, t=c.t, text=c.text)
+
+
+def state_message(c: core.StateChanged, seq: int) -> msg.BehaviorState:
+    return msg.BehaviorState(seq=seq, t=c.t, state=c.state.value, reason=c.reason)
+
+
+def decision_message(c: core.Decision, seq: int) -> msg.BehaviorDecision:
+    """Probabilities in GESTURES order (hold, rub, pat, squeeze), as the message defines."""
+    return msg.BehaviorDecision(
+        seq=seq,
+        t=c.t,
+        index=c.index,
+        trigger=c.trigger_action,
+        mode=c.mode,
+        probabilities=probabilities_row(c.probabilities),
+        draw=c.draw,
+        chosen=c.chosen,
+        excluded=tuple(c.excluded),
+    )
+
+
+# --------------------------------------------------------------------------------- the clock
+
+
+@dataclass
+class MessageClock:
+    """'Now' in message time: the latest message time plus the monotonic time since it came.
+
+    ``start_t`` is the wall clock at start and ``start_mono`` the monotonic reading then.
+    """
+
+    start_t: float
+    start_mono: float
+    _base_t: float = field(init=False)
+    _base_mono: float = field(init=False)
+    _latest: float | None = field(init=False, default=None)
+    _last_now: float | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        self._base_t, self._base_mono = self.start_t, self.start_mono
+
+    def observe(self, t: float, mono: float) -> None:
+        """A message stamped ``t`` arrived at monotonic time ``mono``."""
+        if self._latest is None:
+            self._last_now = None  # the first message sets the time line, even if behind
+        if self._latest is None or t > self._latest:
+            self._latest = t
+            self._base_t, self._base_mono = t, mono
+
+    def now(self, mono: float) -> float:
+        value = self._base_t + max(0.0, mono - self._base_mono)
+        if self._last_now is not None:
+            value = max(value, self._last_now)
+        self._last_now = value
+        return value
+
+
+# ------------------------------------------------------------------------------- readiness
+
+
+@dataclass
+class Readiness:
+    """Which needed services are alive; says when the set becomes complete or breaks."""
+
+    needed: frozenset[str]
+    alive: set[str] = field(default_factory=set)
+    ready: bool = False
+
+    @classmethod
+    def of(cls, needed: Iterable[str]) -> Readiness:
+        return cls(frozenset(needed))
+
+    @property
+    def missing(self) -> list[str]:
+        return sorted(self.needed - self.alive)
+
+    def check(self) -> bool:
+        """True exactly when the set has just become complete (also for an empty set)."""
+        if self.ready or self.missing:
+            return False
+        self.ready = True
+        return True
+
+    def update(self, service: str, alive: bool) -> Literal["ready", "lost"] | None:
+        """'ready' when the needed set has just become complete, 'lost' when a needed service
+        of a complete set has just gone; services that are not needed are ignored."""
+        if service not in self.needed:
+            return None
+        if alive:
+            self.alive.add(service)
+            return "ready" if self.check() else None
+        self.alive.discard(service)
+        if self.ready:
+            self.ready = False
+            return "lost"
+        return None
+
+
+def probabilities_row(probs: Mapping[eq3.Gesture, float]) -> tuple[float, ...]:
+    """A probability mapping in GESTURES order (what BehaviorDecision carries)."""
+    return tuple(float(probs.get(g, 0.0)) for g in eq3.GESTURES)

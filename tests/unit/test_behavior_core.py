@@ -1,0 +1,695 @@
+"""The hug state machine: timestamped events in, commands out."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from services.behavior import eq3
+from services.behavior.core import (
+    HOLDING,
+    INVITE_TEXT,
+    ArmCommand,
+    ArmEvent,
+    Behavior,
+    BehaviorSettings,
+    BehaviorState,
+    Command,
+    ContactOff,
+    ContactOn,
+    Decision,
+    Event,
+    GestureDetected,
+    Phase,
+    Say,
+    ServiceLost,
+    ServicesReady,
+    StaleInput,
+    StateChanged,
+    Tick,
+    UserGone,
+    UserSeen,
+    initial_state,
+    step,
+)
+from services.behavior.eq3 import GESTURES, Gesture, ResponseModel
+
+PAPER = eq3.load_model()
+GUARD0 = BehaviorSettings(regrip_guard_s=0.0)
+NO_STALE = BehaviorSettings(stale_after_s=None)
+HEIGHTS = (1.70, 1.74, 1.66, 1.72, 1.68, 1.71)
+HUG_T = 10.0  # when the baseline arrives in the scripted hug
+
+
+def model_with(**rows: tuple[float, float, float, float]) -> ResponseModel:
+    """The paper's matrix with some rows replaced (hold, rub, pat, squeeze order)."""
+    ratings = [rows.get(a, PAPER.ratings[i]) for i, a in enumerate(GESTURES)]
+    return replace(PAPER, ratings=tuple(tuple(float(x) for x in r) for r in ratings))
+
+
+ONLY_SQUEEZE = (0.0, 0.0, 0.0, 10.0)
+ONLY_HOLD = (10.0, 0.0, 0.0, 0.0)
+ONLY_RUB = (0.0, 10.0, 0.0, 0.0)
+SQUEEZER = model_with(squeeze=ONLY_SQUEEZE)  # a squeeze is always answered by a squeeze
+
+
+# ---------------------------------------------------------------------------------- helpers
+
+
+def feed(
+    state: BehaviorState, events: Iterable[Event]
+) -> tuple[BehaviorState, tuple[Command, ...]]:
+    out: list[Command] = []
+    for event in events:
+        state, cmds = step(state, event)
+        out += cmds
+    return state, tuple(out)
+
+
+def arm(cmds: Sequence[Command], kind: str | None = None) -> list[ArmCommand]:
+    return [c for c in cmds if isinstance(c, ArmCommand) and kind in (None, c.kind)]
+
+
+def decisions(cmds: Sequence[Command]) -> list[Decision]:
+    return [c for c in cmds if isinstance(c, Decision)]
+
+
+def phases(cmds: Sequence[Command]) -> list[Phase]:
+    return [c.state for c in cmds if isinstance(c, StateChanged)]
+
+
+def released(cmds: Sequence[Command]) -> bool:
+    return bool(arm(cmds, "release"))
+
+
+def seen(
+    t: float,
+    *,
+    height_m: float = 1.70,
+    distance_m: float = 1.0,
+    approaching: bool = False,
+    in_personal_space: bool = True,
+) -> UserSeen:
+    return UserSeen(t, True, distance_m, height_m, approaching, in_personal_space)
+
+
+def detections(label: Gesture, t0: float, t1: float, dt: float = 0.2) -> list[GestureDetected]:
+    """Perception output every ``dt`` from t0 to t1 inclusive (it runs at about 4.5 Hz)."""
+    n = round((t1 - t0) / dt)
+    return [GestureDetected(round(t0 + i * dt, 6), label) for i in range(n + 1)]
+
+
+INVITE: list[Event] = [
+    ServicesReady(0.0),
+    *(seen(1.0 + 0.1 * i, height_m=h) for i, h in enumerate(HEIGHTS)),
+]
+APPROACH: list[Event] = [seen(2.0, approaching=True, distance_m=2.3, height_m=1.69)]
+CLOSED: list[Event] = [ArmEvent(6.0, "closed")]
+BASELINE: list[Event] = [ContactOn(7.0, has_baseline=False), ContactOn(HUG_T, has_baseline=True)]
+SCRIPT: dict[Phase, list[Event]] = {
+    Phase.IDLE: [ServicesReady(0.0)],
+    Phase.INVITING: INVITE,
+    Phase.CLOSING: INVITE + APPROACH,
+    Phase.EMBRACED: INVITE + APPROACH + CLOSED,
+    Phase.HUGGING: INVITE + APPROACH + CLOSED + BASELINE,
+}
+
+
+def reach(
+    phase: Phase,
+    settings: BehaviorSettings | None = None,
+    model: ResponseModel = SQUEEZER,
+    seed: int = 0,
+) -> BehaviorState:
+    """A state in ``phase`` reached by a realistic event sequence."""
+    extra: dict[Phase, tuple[Phase, list[Event]]] = {
+        Phase.ROBOT_GESTURE: (Phase.HUGGING, [GestureDetected(HUG_T + 0.2, "rub")]),
+        Phase.SQUEEZING: (Phase.HUGGING, [GestureDetected(HUG_T + 0.2, "squeeze")]),
+        Phase.RELEASING: (Phase.HUGGING, [StaleInput(HUG_T + 0.2, "chest")]),
+        Phase.FAULT: (Phase.HUGGING, [ServiceLost(HUG_T + 0.2, "perception")]),
+    }
+    base, more = extra.get(phase, (phase, []))
+    state, _ = feed(initial_state(model, settings, seed), [*SCRIPT[base], *more])
+    assert state.phase is phase
+    return state
+
+
+def hugging(
+    settings: BehaviorSettings | None = None, model: ResponseModel = PAPER, seed: int = 0
+) -> BehaviorState:
+    return reach(Phase.HUGGING, settings, model, seed)
+
+
+# ------------------------------------------------------------------------------ happy path
+
+
+def test_happy_path_invite_approach_close_baseline_hug() -> None:
+    state = initial_state(PAPER, seed=1)
+    state, cmds = step(state, ServicesReady(0.0))
+    assert cmds == ()
+    state, cmds = step(state, seen(1.0, height_m=HEIGHTS[0], distance_m=2.5))
+    assert list(cmds) == [
+        ArmCommand(1.0, "invite"),
+        Say(1.0, INVITE_TEXT),
+        StateChanged(1.0, Phase.INVITING, "user_in_personal_space"),
+    ]
+    assert INVITE_TEXT == "Can I have a hug, please?"
+    state, cmds = feed(state, INVITE[2:])
+    assert cmds == ()  # standing still: the robot waits, as long as it takes
+    state, cmds = step(state, APPROACH[0])
+    assert state.phase is Phase.CLOSING
+    [embrace] = arm(cmds)
+    assert embrace.kind == "embrace"
+    height = embrace.params["height_m"]
+    assert isinstance(height, float)
+    assert math.isclose(height, sum((*HEIGHTS, 1.69)[-5:]) / 5)  # the last 5 estimates
+    state, cmds = step(state, CLOSED[0])
+    assert phases(cmds) == [Phase.EMBRACED]
+    state, cmds = step(state, BASELINE[0])
+    assert cmds == ()  # contact, but no baseline yet
+    state, cmds = step(state, BASELINE[1])
+    assert phases(cmds) == [Phase.HUGGING]
+    assert not arm(cmds)
+
+
+def test_no_invitation_until_every_service_is_ready() -> None:
+    state, cmds = feed(initial_state(PAPER), [seen(1.0), seen(1.5)])
+    assert state.phase is Phase.IDLE and not arm(cmds)
+    state, cmds = step(state, ServicesReady(2.0))
+    assert arm(cmds) == [ArmCommand(2.0, "invite")]
+
+
+def test_no_invitation_outside_personal_space() -> None:
+    state, cmds = feed(initial_state(PAPER), [ServicesReady(0), seen(1.0, in_personal_space=False)])
+    assert state.phase is Phase.IDLE and cmds == ()
+
+
+def test_closing_needs_the_user_to_start_walking_in_after_the_question() -> None:
+    """Consent: already walking when invited is not an answer; starting to walk in is."""
+    state, _ = feed(initial_state(PAPER), [ServicesReady(0), seen(1.0, approaching=True)])
+    assert state.phase is Phase.INVITING
+    state, cmds = step(state, seen(1.2, approaching=True))
+    assert state.phase is Phase.INVITING and not arm(cmds)
+    state, _ = step(state, seen(1.4, approaching=False))
+    state, cmds = step(state, seen(1.6, approaching=True))
+    assert state.phase is Phase.CLOSING and arm(cmds, "embrace")
+
+
+def test_contact_before_the_arms_close_goes_straight_to_hugging() -> None:
+    state, _ = feed(initial_state(PAPER), [*INVITE, *APPROACH, ContactOn(3.0, has_baseline=True)])
+    assert state.phase is Phase.CLOSING
+    state, cmds = step(state, ArmEvent(6.0, "closed"))
+    assert phases(cmds) == [Phase.HUGGING]
+
+
+# ----------------------------------------------------------------------- discrete gestures
+
+
+def test_discrete_response_then_ignore_window() -> None:
+    state = hugging()
+    t0 = HUG_T + 0.2
+    state, cmds = step(state, GestureDetected(t0, "rub"))
+    [d] = decisions(cmds)
+    assert (d.trigger_action, d.mode, d.excluded, d.index) == ("rub", "discrete", (), 0)
+    assert d.probabilities == PAPER.probabilities("rub")
+    assert state.phase is Phase.ROBOT_GESTURE
+    if d.chosen != "hold":
+        assert arm(cmds) == [ArmCommand(t0, "gesture", {"gesture": d.chosen})]
+    # Successive windows of the same long rub (and a pat) are ignored up to 2.4 s ...
+    state, cmds = feed(state, detections("rub", t0 + 0.2, t0 + 2.2))
+    state, more = step(state, GestureDetected(t0 + 2.4, "pat"))
+    assert decisions(cmds + more) == [] and not arm(cmds + more)
+    # ... and answered again at 2.6 s.
+    state, cmds = step(state, GestureDetected(t0 + 2.6, "rub"))
+    assert phases(cmds)[0] is Phase.HUGGING
+    [d2] = decisions(cmds)
+    assert d2.index == 1 and d2.t == t0 + 2.6
+
+
+def test_ignore_window_is_configurable() -> None:
+    state = hugging(BehaviorSettings(ignore_s=1.0))
+    state, _ = step(state, GestureDetected(HUG_T + 0.2, "pat"))
+    state, cmds = feed(state, detections("pat", HUG_T + 0.4, HUG_T + 1.2))
+    assert len(decisions(cmds)) == 1
+
+
+def test_window_ends_on_tick() -> None:
+    state, _ = step(hugging(NO_STALE), GestureDetected(HUG_T + 0.2, "rub"))
+    state, cmds = feed(state, [Tick(HUG_T + 0.2 + t) for t in (0.5, 1.0, 1.5, 2.0, 2.5)])
+    assert phases(cmds) == [Phase.HUGGING]
+    assert state.ignore_until is None
+
+
+def test_drawn_hold_means_no_motion_but_still_a_window() -> None:
+    state = hugging(model=model_with(rub=ONLY_HOLD))
+    state, cmds = step(state, GestureDetected(HUG_T + 0.2, "rub"))
+    assert decisions(cmds)[0].chosen == "hold"
+    assert not arm(cmds)
+    state, cmds = step(state, GestureDetected(HUG_T + 1.0, "rub"))
+    assert cmds == ()
+
+
+def test_squeeze_answered_with_rub_is_a_discrete_gesture() -> None:
+    state = hugging(model=model_with(squeeze=ONLY_RUB))
+    state, cmds = step(state, GestureDetected(HUG_T + 0.2, "squeeze"))
+    assert state.phase is Phase.ROBOT_GESTURE
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.2, "gesture", {"gesture": "rub"})]
+    assert decisions(cmds)[0].mode == "modal"
+
+
+def test_rub_answered_with_squeeze_is_fixed_length() -> None:
+    state = hugging(model=model_with(rub=ONLY_SQUEEZE))
+    state, cmds = step(state, GestureDetected(HUG_T + 0.2, "rub"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.2, "gesture", {"gesture": "squeeze"})]
+    assert state.phase is Phase.ROBOT_GESTURE
+
+
+# -------------------------------------------------------------------------- modal squeeze
+
+
+def test_squeeze_is_held_while_the_user_squeezes_and_stops_on_hold() -> None:
+    state = hugging(model=SQUEEZER)
+    t0 = HUG_T + 0.2
+    state, cmds = step(state, GestureDetected(t0, "squeeze"))
+    assert decisions(cmds)[0].mode == "modal"
+    assert arm(cmds) == [ArmCommand(t0, "squeeze_start")]
+    assert state.phase is Phase.SQUEEZING
+    # Held for as long as the user squeezes (here 8 s): never a timed, blocking squeeze.
+    state, cmds = feed(state, detections("squeeze", t0 + 0.2, t0 + 8.0))
+    assert cmds == () and state.phase is Phase.SQUEEZING
+    state, cmds = step(state, GestureDetected(t0 + 8.2, "hold"))
+    assert arm(cmds) == [ArmCommand(t0 + 8.2, "squeeze_stop")]
+    assert phases(cmds) == [Phase.HUGGING]
+
+
+def test_release_during_a_squeeze_is_immediate() -> None:
+    state, _ = feed(hugging(GUARD0, SQUEEZER), detections("squeeze", HUG_T + 0.2, HUG_T + 3.0))
+    assert state.phase is Phase.SQUEEZING
+    state, cmds = step(state, ContactOff(HUG_T + 3.1))
+    assert released(cmds) and state.phase is Phase.RELEASING
+
+
+@pytest.mark.parametrize("label", ["rub", "pat"])
+def test_rub_or_pat_while_squeezing_never_draws_squeeze(label: Gesture) -> None:
+    expected = PAPER.probabilities(label, ("squeeze",))
+    chosen = set()
+    for seed in range(200):
+        state = reach(Phase.SQUEEZING, model=SQUEEZER, seed=seed)
+        state, cmds = step(state, GestureDetected(HUG_T + 0.6, label))
+        [d] = decisions(cmds)
+        assert d.mode == "layered" and d.excluded == ("squeeze",)
+        assert d.probabilities == expected and d.chosen != "squeeze"
+        assert not arm(cmds, "squeeze_stop") and not arm(cmds, "squeeze_start")
+        assert all(c.params["gesture"] != "squeeze" for c in arm(cmds, "gesture"))
+        assert state.phase is Phase.SQUEEZING
+        chosen.add(d.chosen)
+    assert chosen >= {"rub", "pat"}
+
+
+def test_layered_gesture_has_its_window_and_the_squeeze_goes_on() -> None:
+    model = model_with(squeeze=ONLY_SQUEEZE, pat=ONLY_RUB)
+    state = reach(Phase.SQUEEZING, model=model)
+    state, cmds = step(state, GestureDetected(HUG_T + 0.4, "pat"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.4, "gesture", {"gesture": "rub"})]
+    state, cmds = feed(state, detections("pat", HUG_T + 0.6, HUG_T + 2.8))
+    assert cmds == () and state.phase is Phase.SQUEEZING
+    state, cmds = step(state, GestureDetected(HUG_T + 3.0, "hold"))
+    assert arm(cmds, "squeeze_stop") and state.phase is Phase.HUGGING
+
+
+# ------------------------------------------------------------------------------- proactive
+
+
+def test_continuous_hold_gives_a_proactive_draw_from_the_hold_row() -> None:
+    state = hugging(model=model_with(hold=ONLY_RUB))
+    t0 = HUG_T + 0.2
+    state, cmds = feed(state, detections("hold", t0, t0 + 1.4))
+    assert cmds == ()
+    state, cmds = step(state, GestureDetected(t0 + 1.6, "hold"))
+    [d] = decisions(cmds)
+    assert (d.trigger_action, d.mode, d.chosen) == ("hold", "proactive", "rub")
+    assert arm(cmds) == [ArmCommand(t0 + 1.6, "gesture", {"gesture": "rub"})]
+
+
+def test_proactive_draws_use_the_papers_hold_row() -> None:
+    _, cmds = feed(hugging(), detections("hold", HUG_T + 0.2, HUG_T + 1.8))
+    [d] = decisions(cmds)
+    assert d.probabilities == PAPER.probabilities("hold")
+
+
+def test_proactive_squeeze_is_a_fixed_length_gesture() -> None:
+    state = hugging(model=model_with(hold=ONLY_SQUEEZE))
+    state, cmds = feed(state, detections("hold", HUG_T + 0.2, HUG_T + 1.8))
+    assert arm(cmds) == [ArmCommand(HUG_T + 1.8, "gesture", {"gesture": "squeeze"})]
+    assert state.phase is Phase.ROBOT_GESTURE
+
+
+def test_drawn_hold_restarts_the_hold_timer() -> None:
+    state = hugging(model=model_with(hold=ONLY_HOLD))
+    state, cmds = feed(state, detections("hold", HUG_T + 0.2, HUG_T + 6.8))
+    times = [d.t for d in decisions(cmds)]
+    assert times == pytest.approx([HUG_T + 1.8, HUG_T + 3.4, HUG_T + 5.0, HUG_T + 6.6])
+    assert not arm(cmds)
+
+
+def test_an_active_gesture_breaks_the_hold_run() -> None:
+    state = hugging(model=model_with(hold=ONLY_RUB, rub=ONLY_HOLD))
+    events: list[Event] = [*detections("hold", HUG_T + 0.2, HUG_T + 1.0)]
+    state, cmds = feed(state, events)
+    state, cmds = feed(state, [GestureDetected(HUG_T + 1.2, "rub")])
+    assert decisions(cmds)[0].trigger_action == "rub"
+    state, cmds = feed(state, detections("rub", HUG_T + 1.4, HUG_T + 3.6))  # ignore window
+    assert cmds == ()
+    state, cmds = feed(state, detections("hold", HUG_T + 3.8, HUG_T + 5.2))
+    assert decisions(cmds) == []  # the run restarted at 3.8 s: 1.4 s is not enough
+    state, cmds = step(state, GestureDetected(HUG_T + 5.4, "hold"))
+    assert decisions(cmds)[0].mode == "proactive"
+
+
+# ---------------------------------------------------------------------------------- release
+
+ALL_PHASES = list(Phase)
+
+
+@pytest.mark.parametrize("phase", ALL_PHASES)
+def test_contact_off_releases_in_every_state(phase: Phase) -> None:
+    state = reach(phase, GUARD0)
+    t = HUG_T + 0.3
+    state, cmds = step(state, ContactOff(t))
+    assert arm(cmds, "release") == [ArmCommand(t, "release", {"reason": "contact_off"})]
+    assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
+
+
+@pytest.mark.parametrize("phase", ALL_PHASES)
+def test_torque_release_releases_in_every_state_despite_the_guard(phase: Phase) -> None:
+    state = reach(phase, BehaviorSettings(regrip_guard_s=0.8))
+    t = HUG_T + 0.3
+    state, cmds = step(state, ArmEvent(t, "released", {"reason": "torque"}))
+    assert arm(cmds) == [ArmCommand(t, "release", {"reason": "torque"})]
+    assert state.phase in (Phase.IDLE, Phase.FAULT)
+
+
+def test_release_overrides_a_discrete_gesture() -> None:
+    state, _ = step(hugging(GUARD0), GestureDetected(HUG_T + 0.2, "rub"))
+    state, cmds = step(state, ContactOff(HUG_T + 0.5))
+    assert released(cmds) and state.phase is Phase.RELEASING
+    assert state.ignore_until is None
+
+
+def test_after_a_release_wait_for_the_arms_and_for_the_user_to_leave() -> None:
+    state, cmds = step(hugging(GUARD0), ContactOff(HUG_T + 1.0))
+    assert phases(cmds) == [Phase.RELEASING]
+    state, cmds = feed(state, [seen(HUG_T + 1.5), GestureDetected(HUG_T + 1.6, "squeeze")])
+    assert cmds == ()
+    state, cmds = step(state, ArmEvent(HUG_T + 3.0, "released", {"reason": "command"}))
+    assert cmds == (StateChanged(HUG_T + 3.0, Phase.IDLE, "released:command"),)
+    state, cmds = feed(state, [seen(HUG_T + 3.2), seen(HUG_T + 4.0)])
+    assert cmds == ()  # the same user, still close: no new invitation
+    state, cmds = feed(state, [seen(HUG_T + 5.0, in_personal_space=False), seen(HUG_T + 9.0)])
+    assert arm(cmds) == [ArmCommand(HUG_T + 9.0, "invite")]
+
+
+def test_arms_at_rest_also_ends_a_release() -> None:
+    state, _ = step(hugging(GUARD0), ContactOff(HUG_T + 1.0))
+    state, cmds = step(state, ArmEvent(HUG_T + 3.0, "at_rest"))
+    assert phases(cmds) == [Phase.IDLE] and not arm(cmds)
+
+
+def test_a_late_release_answer_does_not_cancel_an_invitation() -> None:
+    state = reach(Phase.INVITING)
+    state, cmds = step(state, ArmEvent(2.0, "released", {"reason": "command"}))
+    assert cmds == () and state.phase is Phase.INVITING
+
+
+# --------------------------------------------------------------------------- re-grip guard
+
+
+def test_short_contact_off_is_a_regrip() -> None:
+    state = hugging(BehaviorSettings(regrip_guard_s=0.5, stale_after_s=None))
+    t = HUG_T + 1.0
+    state, cmds = feed(state, [ContactOff(t), Tick(t + 0.2), ContactOn(t + 0.4), Tick(t + 0.6)])
+    assert not released(cmds) and state.phase is Phase.HUGGING
+    state, cmds = feed(state, [Tick(t + 2.0)])
+    assert not released(cmds)
+
+
+def test_long_contact_off_releases_when_the_guard_ends() -> None:
+    state = hugging(BehaviorSettings(regrip_guard_s=0.5))
+    t = HUG_T + 1.0
+    state, cmds = feed(state, [ContactOff(t), Tick(t + 0.25), Tick(t + 0.45)])
+    assert cmds == ()
+    state, cmds = step(state, Tick(t + 0.5))
+    assert arm(cmds) == [ArmCommand(t + 0.5, "release", {"reason": "contact_off"})]
+    assert phases(cmds) == [Phase.RELEASING]
+
+
+def test_guard_zero_is_the_papers_release_at_once() -> None:
+    _, cmds = step(hugging(BehaviorSettings.paper()), ContactOff(HUG_T + 1.0))
+    assert released(cmds)
+
+
+def test_default_guard_is_a_short_fraction_of_a_second() -> None:
+    assert 0.3 <= BehaviorSettings().regrip_guard_s <= 0.8
+    assert BehaviorSettings.paper().regrip_guard_s == 0.0
+
+
+def test_no_gestures_are_answered_while_the_hands_are_off() -> None:
+    state, _ = step(hugging(), ContactOff(HUG_T + 1.0))
+    state, cmds = step(state, GestureDetected(HUG_T + 1.2, "pat"))
+    assert cmds == ()
+
+
+def test_torque_release_is_never_delayed_by_the_guard() -> None:
+    state, _ = step(hugging(BehaviorSettings(regrip_guard_s=0.8)), ContactOff(HUG_T + 1.0))
+    state, cmds = step(state, ArmEvent(HUG_T + 1.1, "released", {"reason": "torque"}))
+    assert released(cmds) and state.phase is Phase.IDLE
+
+
+# ---------------------------------------------------------------------- invitation timeout
+
+
+def test_invitation_times_out_and_waits_for_the_user_to_leave() -> None:
+    state = reach(Phase.INVITING, BehaviorSettings(invite_timeout_s=30.0))
+    state, cmds = feed(state, [seen(20.0), Tick(30.9)])
+    assert cmds == ()
+    state, cmds = step(state, Tick(31.0))
+    assert arm(cmds) == [ArmCommand(31.0, "rest", {"reason": "invite_timeout"})]
+    assert phases(cmds) == [Phase.IDLE]
+    state, cmds = feed(state, [seen(32.0), seen(40.0)])
+    assert cmds == ()
+    state, cmds = feed(state, [UserGone(41.0), seen(50.0)])
+    assert arm(cmds, "invite")
+
+
+def test_invitation_ends_when_the_user_leaves() -> None:
+    state, cmds = step(reach(Phase.INVITING), UserGone(5.0))
+    assert arm(cmds, "rest") and state.phase is Phase.IDLE
+
+
+def test_paper_settings_wait_forever() -> None:
+    state = reach(Phase.INVITING, BehaviorSettings.paper())
+    state, cmds = feed(state, [UserGone(5.0), Tick(1000.0), seen(1001.0)])
+    assert cmds == () and state.phase is Phase.INVITING
+
+
+# -------------------------------------------------------------------------- stale and faults
+
+
+def test_stale_perception_releases() -> None:
+    state = hugging(BehaviorSettings(stale_after_s=1.0))
+    state, cmds = feed(state, [GestureDetected(HUG_T + 0.2, "hold"), Tick(HUG_T + 1.2)])
+    assert cmds == ()
+    state, cmds = step(state, Tick(HUG_T + 1.25))
+    assert arm(cmds) == [ArmCommand(HUG_T + 1.25, "release", {"reason": "stale:perception"})]
+
+
+def test_stale_input_from_the_shell_releases() -> None:
+    _, cmds = step(hugging(), StaleInput(HUG_T + 0.5, "chest"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "stale:chest"})]
+
+
+def test_paper_settings_have_no_staleness_check() -> None:
+    _, cmds = step(hugging(BehaviorSettings.paper()), Tick(HUG_T + 100.0))
+    assert cmds == ()
+
+
+def test_nobody_to_hug_after_closing_releases() -> None:
+    state = reach(Phase.EMBRACED, BehaviorSettings(contact_timeout_s=10.0))
+    state, cmds = step(state, Tick(15.9))
+    assert cmds == ()
+    state, cmds = step(state, Tick(16.0))
+    assert arm(cmds) == [ArmCommand(16.0, "release", {"reason": "no_contact"})]
+
+
+def test_service_lost_during_a_hug_releases_then_faults() -> None:
+    state, cmds = step(hugging(), ServiceLost(HUG_T + 0.5, "perception"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "service_lost:perception"})]
+    assert phases(cmds) == [Phase.FAULT]
+    state, cmds = feed(state, [GestureDetected(HUG_T + 1.2, "squeeze"), seen(HUG_T + 2.0)])
+    assert cmds == ()
+    state, cmds = step(state, ServicesReady(HUG_T + 5.0))
+    assert phases(cmds) == [Phase.IDLE] and not arm(cmds)  # the user has not left yet
+    state, cmds = feed(state, [UserGone(HUG_T + 6.0), seen(HUG_T + 8.0)])
+    assert arm(cmds, "invite")
+
+
+def test_service_lost_while_inviting_lowers_the_arms() -> None:
+    state, cmds = step(reach(Phase.INVITING), ServiceLost(3.0, "vision"))
+    assert arm(cmds) == [ArmCommand(3.0, "rest", {"reason": "service_lost:vision"})]
+    assert state.phase is Phase.FAULT
+
+
+def test_service_lost_when_idle_is_a_quiet_fault() -> None:
+    state, cmds = step(reach(Phase.IDLE), ServiceLost(3.0, "arms"))
+    assert cmds == (StateChanged(3.0, Phase.FAULT, "service_lost:arms"),)
+    state, cmds = step(state, ServicesReady(4.0))
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_arm_fault_releases() -> None:
+    state, cmds = step(reach(Phase.SQUEEZING), ArmEvent(HUG_T + 1.0, "fault", {"code": 3}))
+    assert released(cmds) and state.phase is Phase.FAULT
+
+
+def test_arm_refusing_the_embrace_releases() -> None:
+    state, cmds = step(reach(Phase.CLOSING), ArmEvent(2.5, "refused", {"command": "embrace"}))
+    assert released(cmds) and state.phase is Phase.RELEASING
+
+
+# ---------------------------------------------------------------------------- determinism
+
+
+def _hug_with_gestures(seed: int) -> tuple[Command, ...]:
+    events: list[Event] = []
+    t = HUG_T + 0.2
+    for label in ("rub", "pat", "squeeze", "hold", "rub", "pat", "squeeze", "rub"):
+        events += detections(label, t, t + 2.8)
+        t += 3.0
+    _, cmds = feed(hugging(seed=seed), events)
+    return cmds
+
+
+def test_the_same_seed_gives_the_same_hug() -> None:
+    assert _hug_with_gestures(42) == _hug_with_gestures(42)
+    runs = {tuple(d.chosen for d in decisions(_hug_with_gestures(s))) for s in range(10)}
+    assert len(runs) > 1
+
+
+def test_every_decision_replays_from_its_record() -> None:
+    for d in decisions(_hug_with_gestures(3)):
+        assert eq3.choose(d.probabilities, d.draw) == d.chosen
+
+
+def test_behavior_holder_matches_step() -> None:
+    behavior = Behavior(PAPER, seed=5)
+    events: list[Event] = [*SCRIPT[Phase.HUGGING], *detections("rub", HUG_T + 0.2, HUG_T + 4.0)]
+    out = tuple(c for e in events for c in behavior.handle(e))
+    state, cmds = feed(initial_state(PAPER, seed=5), events)
+    assert out == cmds and behavior.state == state
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(ValueError, match="regrip_guard_s"):
+        BehaviorSettings(regrip_guard_s=-0.1)
+    with pytest.raises(ValueError, match="invite_timeout_s"):
+        BehaviorSettings(invite_timeout_s=math.inf)
+    with pytest.raises(ValueError, match="height_samples"):
+        BehaviorSettings(height_samples=0)
+
+
+def test_unknown_gesture_labels_are_refused() -> None:
+    with pytest.raises(ValueError, match="not one of"):
+        GestureDetected(1.0, "tickle")  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------ no state traps a person
+
+
+def _events(t0: float) -> st.SearchStrategy[list[Event]]:
+    labels = st.sampled_from(GESTURES)
+    kinds = st.sampled_from(
+        ["accepted", "refused", "invite_reached", "closed", "gesture_started", "gesture_finished",
+         "released", "at_rest", "fault"]
+    )  # fmt: skip
+    reasons = st.sampled_from(["command", "torque"])
+    height = st.none() | st.floats(1.2, 2.1)
+    rare = st.one_of(
+        st.builds(lambda: ServicesReady(0.0)),
+        st.builds(lambda n: ServiceLost(0.0, n), st.sampled_from(["arms", "perception"])),
+        st.builds(lambda w: StaleInput(0.0, w), st.sampled_from(["chest", "perception"])),
+        st.builds(lambda k, r: ArmEvent(0.0, k, {"reason": r}), kinds, reasons),
+    )
+    user = st.builds(
+        lambda p, a, s, h: UserSeen(0.0, p, 1.0, h, a, s),
+        st.booleans(), st.booleans(), st.booleans(), height,
+    )  # fmt: skip
+    common = st.one_of(
+        user,
+        st.builds(lambda: UserGone(0.0)),
+        st.builds(lambda b: ContactOn(0.0, b), st.booleans()),
+        st.builds(lambda: ContactOff(0.0)),
+        st.builds(lambda g: GestureDetected(0.0, g), labels),
+        st.builds(lambda g: GestureDetected(0.0, g), labels),
+        st.builds(lambda: ArmEvent(0.0, "closed")),
+        st.builds(lambda: Tick(0.0)),
+    )
+    makers = st.one_of(*[common] * 6, rare)
+    gaps = st.floats(0.0, 1.5)
+    timed = st.lists(st.tuples(gaps, makers), max_size=40)
+
+    def stamp(pairs: list[tuple[float, Event]]) -> list[Event]:
+        out: list[Event] = []
+        t = t0
+        for gap, ev in pairs:
+            t += gap
+            out.append(replace(ev, t=t))
+        return out
+
+    return timed.map(stamp)
+
+
+START = st.sampled_from(
+    [Phase.IDLE, Phase.INVITING, Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING, Phase.SQUEEZING]
+)
+SETTINGS = st.sampled_from([BehaviorSettings(), GUARD0, BehaviorSettings.paper()])
+
+
+def _assert_release_is_at_hand(state: BehaviorState, t: float) -> None:
+    """A release event from this state yields a release command in the same step."""
+    after_torque, cmds = step(state, ArmEvent(t, "released", {"reason": "torque"}))
+    assert released(cmds)
+    assert after_torque.phase in (Phase.IDLE, Phase.FAULT)
+    guard = state.settings.regrip_guard_s
+    after_off, cmds = step(state, ContactOff(t))
+    if guard == 0:
+        assert released(cmds)
+    elif not released(cmds):  # held through a possible re-grip, and no longer
+        assert after_off.phase in HOLDING
+        _, cmds = step(after_off, Tick(t + guard))
+        assert released(cmds)
+    guard_free = replace(state, settings=replace(state.settings, regrip_guard_s=0.0))
+    _, cmds = step(guard_free, ContactOff(t))
+    assert released(cmds)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(START, SETTINGS, st.integers(0, 2**32), st.data())
+def test_no_reachable_state_can_trap_a_person(
+    start: Phase, config: BehaviorSettings, seed: int, data: st.DataObject
+) -> None:
+    model = SQUEEZER if start is Phase.SQUEEZING else PAPER
+    state = reach(start, config, model, seed)
+    _assert_release_is_at_hand(state, HUG_T + 0.1)
+    for event in data.draw(_events(HUG_T + 0.1)):
+        state, cmds = step(state, event)
+        changes = phases(cmds)
+        if changes:
+            assert changes[-1] is state.phase
+        if released(cmds):
+            assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
+        _assert_release_is_at_hand(state, event.t + 0.05)
