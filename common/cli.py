@@ -121,6 +121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 3
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # the output went to `head` or a closed pager
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

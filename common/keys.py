@@ -128,6 +128,11 @@ class Keys:
     def status(self, service: str = "*") -> str:
         return self._k(f"status/{service if service == '*' else check_service_name(service)}")
 
+    @property
+    def sim_person(self) -> str:
+        """The simulated person's torso and lean-back, for the arm simulator."""
+        return self._k("sim/person")
+
 
 def _arm(arm: str) -> str:
     if arm not in ARMS:

@@ -397,3 +397,36 @@ class ServiceStatus(Message):
     dropped_invalid: Annotated[int, Int()]
     dropped_overflow: Annotated[int, Int()]
     detail: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class PreviewImage(Message):
+    """A small annotated picture for viewers (vision: depth with the people boxed), ~2 Hz."""
+
+    KIND = "preview_image"
+    MAX_BYTES = 256 * 1024 + 256
+    seq: Seq
+    t: Time
+    width: Annotated[int, Int(1, 4096)]
+    height: Annotated[int, Int(1, 4096)]
+    encoding: Annotated[str, one_of("jpeg", "png")]
+    data: Annotated[np.ndarray[Any, Any], Array(("<u1", "uint8"), (None,), 256 * 1024)]
+
+
+@_message
+class SimPerson(Message):
+    """The simulated person as the arm simulator needs them: torso size and place, leaning.
+
+    gap_m is the space between the robot's chest and the front of the person's torso; lean_n
+    the force with which they lean back against the arms (0 = standing).
+    """
+
+    KIND = "sim_person"
+    MAX_BYTES = 256
+    seq: Seq
+    t: Time
+    present: Annotated[bool, Bool()]
+    girth_m: Annotated[float, Real(0.5, 1.6)]
+    height_m: Annotated[float, Real(1.0, 2.3)]
+    gap_m: Annotated[float, Real(0.0, 1.0)]
+    lean_n: Annotated[float, Real(0.0, 2000.0)]

@@ -1,17 +1,27 @@
-"""``huggiebot config show``: the effective configuration and every setting."""
+"""``huggiebot config show``: the effective configuration and every setting.
+
+Service sections are named by dotted path and imported only here, so ``common`` does not
+depend on any service at import time.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
+import sys
 
-from common.config import BusSettings, LogSettings, RuntimeSettings, Source, describe
-from common.runtime import ServiceSettings
+from common.config import BusSettings, ConfigError, Source, describe, load
 
-SECTIONS: list[tuple[str, type]] = [
-    ("bus", BusSettings),
-    ("runtime", RuntimeSettings),
-    ("log", LogSettings),
+SECTIONS: list[tuple[str, str]] = [
+    ("bus", "common.config:BusSettings"),
+    ("runtime", "common.config:RuntimeSettings"),
+    ("log", "common.config:LogSettings"),
+    ("sensor", "services.sensor.shell:SensorSettings"),
+    ("perception", "services.perception.shell:PerceptionSettings"),
+    ("behavior", "services.behavior.shell:BehaviorServiceSettings"),
+    ("vision", "services.vision.settings:VisionSettings"),
+    ("arms", "services.arms.settings:ArmsSettings"),
 ]
 
 
@@ -25,20 +35,36 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _classes() -> list[tuple[str, type]]:
+    out = []
+    for section, path in SECTIONS:
+        module, _, name = path.partition(":")
+        try:
+            out.append((section, getattr(importlib.import_module(module), name)))
+        except (ImportError, AttributeError) as exc:  # a container without that service
+            print(f"# [{section}] not available here: {exc}", file=sys.stderr)
+    return out
+
+
 def run(args: argparse.Namespace, source: Source) -> int:
+    classes = _classes()
     if args.what == "table":
         print("| environment | file | default | meaning |\n|---|---|---|---|")
-        for section, cls in SECTIONS:
+        for section, cls in classes:
             for env, key, default, help_text in describe(cls, section):
                 print(f"| `{env}` | `{key}` | `{default}` | {help_text} |")
         return 0
-    settings = ServiceSettings.load(source)
-    for section, _ in SECTIONS:
-        values = dataclasses.asdict(getattr(settings, section))
+    for section, cls in classes:
+        try:
+            values = dataclasses.asdict(load(cls, section, source))
+        except ConfigError as exc:
+            print(f"[{section}]  # error: {exc}")
+            continue
         print(f"[{section}]")
         for name, value in values.items():
             print(f"{name} = {value!r}")
-    bus = settings.bus
-    print(f"# effective listen: {list(bus.listen_endpoints())}")
-    print(f"# effective connect: {list(bus.connect_endpoints())}")
+        if section == "bus":
+            bus = load(BusSettings, section, source)
+            print(f"# effective listen: {list(bus.listen_endpoints())}")
+            print(f"# effective connect: {list(bus.connect_endpoints())}")
     return 0
