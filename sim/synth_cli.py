@@ -1,0 +1,106 @@
+"""``huggiebot synth``: simulated chest data sets and their pictures.
+
+huggiebot synth corpus OUT [--users 32] [--hugs 16] [--seed 0] [--overlap 0.3 ...]
+huggiebot synth plot [CORPUS] [--out docs/figures] [--users P08 P13]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from common.config import Source
+from sim.touch.person import Variability
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Make a labelled corpus shaped like the paper's elicitation study (32 users x 16 hugs: "
+        "4 instructed actions x 4 robot responses in balanced Latin-square order), "
+        "deterministic from a seed, in the format of docs/corpus-format.md; or draw figures "
+        "like the paper's P8/P13 plots."
+    )
+    sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    corpus = sub.add_parser("corpus", help="generate a labelled corpus")
+    corpus.add_argument("out", type=Path, help="output directory (manifest.json inside)")
+    corpus.add_argument("--users", type=int, default=32)
+    corpus.add_argument("--hugs", type=int, default=16, help="hugs per user (16 in the paper)")
+    corpus.add_argument("--seed", type=int, default=0)
+    knobs = corpus.add_argument_group("variability knobs (docs/touch-model.md)")
+    for f in dataclasses.fields(Variability):
+        knobs.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            dest=f"knob_{f.name}",
+            type=float,
+            help=f"default {f.default}",
+        )
+    cal = sub.add_parser(
+        "calibrate",
+        help="sweep the overlap knob: the paper's pipeline accuracy at each setting",
+        description="Generate the 32 x 16 corpus at each overlap setting and run the paper's "
+        "pipeline (W=50 O=37 T=0.75, random split) and the user-independent one on it. "
+        "Calibrates the simulator to the paper's 88 %; says nothing about real people.",
+    )
+    cal.add_argument("--overlaps", type=float, nargs="*", default=None)
+    cal.add_argument("--seed", type=int, default=0)
+    plot = sub.add_parser("plot", help="figures of pressure and mic for the four gestures")
+    plot.add_argument("corpus", nargs="?", type=Path, help="corpus (default: generate seed 0)")
+    plot.add_argument("--out", type=Path, default=Path("docs/figures"))
+    plot.add_argument("--users", nargs="*", default=None, help="user ids (default P08 P13)")
+
+
+def _progress(total: int) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, desc="hugs", unit="hug", file=sys.stderr, disable=not sys.stderr.isatty()
+    )
+
+
+def run(args: argparse.Namespace, source: Source) -> int:
+    if args.action == "calibrate":
+        from sim.calibrate import DEFAULT_OVERLAPS, run_sweep
+
+        return run_sweep(args.overlaps or DEFAULT_OVERLAPS, args.seed)
+    if args.action == "plot":
+        from sim.touch.plot import DEFAULT_USERS, plot_corpus_figures
+
+        users = args.users or list(DEFAULT_USERS)
+        for path in plot_corpus_figures(args.corpus, args.out, users):
+            print(path)
+        return 0
+    from sim.touch.corpus import write_corpus
+
+    knobs = {
+        f.name: getattr(args, f"knob_{f.name}")
+        for f in dataclasses.fields(Variability)
+        if getattr(args, f"knob_{f.name}") is not None
+    }
+    try:
+        variability = dataclasses.replace(Variability(), **knobs)
+    except ValueError as exc:
+        print(f"huggiebot synth corpus: {exc}", file=sys.stderr)
+        return 2
+    if args.users < 1 or args.hugs < 1:
+        print("huggiebot synth corpus: --users and --hugs must be at least 1", file=sys.stderr)
+        return 2
+    bar = _progress(args.users * args.hugs)
+    started = time.monotonic()
+    root = write_corpus(
+        args.out,
+        users=args.users,
+        hugs=args.hugs,
+        seed=args.seed,
+        variability=variability,
+        progress=lambda done, _total: bar.update(done - bar.n),
+    )
+    bar.close()
+    print(
+        f"{args.users * args.hugs} hugs of {args.users} users in "
+        f"{time.monotonic() - started:.1f} s → {root / 'manifest.json'}"
+    )
+    return 0
