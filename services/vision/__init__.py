@@ -1,0 +1,1 @@
+"""Vision: the person in front of the robot, their distance, height and approach."""

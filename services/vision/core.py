@@ -1,0 +1,166 @@
+"""The vision core: a depth frame in, what the robot should know about its user out.
+
+Pure: no bus, no camera, no clock — time is the frame's ``t``. One call per frame::
+
+    core = VisionCore(VisionSettings())
+    result = core.process(frame)          # FrameResult, or a Rejected frame
+    msg = result.observation.message(seq)
+
+Steps: check the frame, segment people (segment.py), estimate each one's height by Eq. 1
+(height.py), track them and their speed (tracking.py), choose whom to attend to, and report
+that one person: present, distance, 5-sample mean height, speed, approaching, in personal space.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from common.messages import DepthFrame, UserObservation
+from services.vision.height import height_of
+from services.vision.segment import Detection, Intrinsics, Segmenter
+from services.vision.settings import VisionSettings
+from services.vision.tracking import Track, Tracker, attend
+
+MIN_WIDTH, MIN_HEIGHT = 32, 24
+
+
+@dataclass(frozen=True)
+class Observation:
+    """A UserObservation without its sequence number."""
+
+    t: float
+    present: bool
+    track_id: int = -1
+    distance_m: float | None = None
+    height_m: float | None = None
+    speed_mps: float = 0.0
+    approaching: bool = False
+    in_personal_space: bool = False
+    bbox: tuple[int, int, int, int] = (0, 0, 0, 0)
+
+    def message(self, seq: int) -> UserObservation:
+        return UserObservation(
+            seq=seq,
+            t=self.t,
+            present=self.present,
+            track_id=self.track_id,
+            distance_m=None if self.distance_m is None else min(self.distance_m, 20.0),
+            height_m=None if self.height_m is None else min(max(self.height_m, 0.0), 3.0),
+            speed_mps=max(-20.0, min(20.0, self.speed_mps)),
+            approaching=self.approaching,
+            in_personal_space=self.in_personal_space,
+            bbox=self.bbox,
+        )
+
+
+@dataclass(frozen=True)
+class TrackView:
+    """What a viewer or a test may want to see of every track, attended or not."""
+
+    id: int
+    bbox: tuple[int, int, int, int]
+    distance_m: float
+    x_m: float
+    height_m: float | None
+    speed_mps: float
+    approaching: bool
+    seen_now: bool
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    observation: Observation
+    detections: tuple[Detection, ...]
+    heights: tuple[float | None, ...]  # single Eq. 1 estimates, one per detection
+    tracks: tuple[TrackView, ...]
+    valid_share: float
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """A frame the core refused; ``reason`` is a short counter name."""
+
+    reason: str
+    detail: str
+
+
+def intrinsics_of(frame: DepthFrame) -> Intrinsics:
+    h, w = frame.depth_mm.shape
+    return Intrinsics(w, h, frame.fx, frame.fy, frame.cx, frame.cy)
+
+
+class VisionCore:
+    def __init__(self, settings: VisionSettings) -> None:
+        self.s = settings
+        self.segmenter = Segmenter(settings)
+        self.tracker = Tracker(settings)
+        self.attended: int | None = None
+        self.last_t: float | None = None
+
+    def check(self, frame: DepthFrame) -> Rejected | None:
+        """Why this frame cannot be used, or None."""
+        s = self.s
+        h, w = frame.depth_mm.shape
+        if w < MIN_WIDTH or h < MIN_HEIGHT:
+            return Rejected("too_small", f"{w}x{h} is smaller than {MIN_WIDTH}x{MIN_HEIGHT}")
+        if (s.expect_width and w != s.expect_width) or (s.expect_height and h != s.expect_height):
+            return Rejected("wrong_size", f"{w}x{h}, expected {s.expect_width}x{s.expect_height}")
+        if not (0 <= frame.cx <= w and 0 <= frame.cy <= h) or not 0.5 <= frame.fx / frame.fy <= 2:
+            return Rejected("bad_intrinsics", f"c=({frame.cx}, {frame.cy}) for {w}x{h}")
+        if self.last_t is not None and frame.t <= self.last_t:
+            return Rejected("out_of_order", f"t={frame.t} is not after {self.last_t}")
+        return None
+
+    def process(self, frame: DepthFrame) -> FrameResult | Rejected:
+        rejected = self.check(frame)
+        if rejected is not None:
+            return rejected
+        k = intrinsics_of(frame)
+        seg = self.segmenter.segment(frame.depth_mm, k)
+        if seg.garbage:
+            return Rejected("garbage", f"{seg.jump_share:.0%} of neighbouring depths jump")
+        self.last_t = frame.t
+        s = self.s
+        heights = tuple(
+            height_of(d, k, s.camera_height_m, s.alpha, s.head_depth_offset_m)
+            for d in seg.detections
+        )
+        self.tracker.update(frame.t, seg.detections, list(heights))
+        chosen = attend(self.tracker.tracks, self.attended, s)
+        self.attended = chosen.id if chosen is not None else None
+        return FrameResult(
+            observation=_observe(frame.t, chosen),
+            detections=seg.detections,
+            heights=heights,
+            tracks=tuple(_view(tr) for tr in self.tracker.tracks),
+            valid_share=seg.valid_share,
+        )
+
+
+def _observe(t: float, tr: Track | None) -> Observation:
+    if tr is None:
+        return Observation(t=t, present=False)
+    return Observation(
+        t=t,
+        present=True,
+        track_id=tr.id,
+        distance_m=tr.z_m,
+        height_m=tr.heights.value,
+        speed_mps=tr.speed_mps,
+        approaching=tr.approaching,
+        in_personal_space=tr.in_personal_space,
+        bbox=tr.detection.bbox,
+    )
+
+
+def _view(tr: Track) -> TrackView:
+    return TrackView(
+        id=tr.id,
+        bbox=tr.detection.bbox,
+        distance_m=tr.z_m,
+        x_m=tr.x_m,
+        height_m=tr.heights.value,
+        speed_mps=tr.speed_mps,
+        approaching=tr.approaching,
+        seen_now=tr.seen_now,
+    )

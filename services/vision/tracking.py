@@ -1,0 +1,145 @@
+"""Tracks of people over frames, their speed toward the robot, and their approach.
+
+Association is greedy nearest-neighbour on the floor position (lateral x, depth z), each track
+predicted forward by its own velocity, within ``track_gate_m``. Depth separates people at
+different distances even when their images overlap, so a passer-by behind the user keeps their
+own track (and, farther away, never takes the user's).
+
+Speed is the least-squares slope of depth over the last ``speed_window_s`` (on message time),
+positive toward the camera. A track is *approaching* once that speed has been above
+``approach_speed_mps`` for ``approach_frames`` frames in a row, and stops approaching when it
+drops below ``release_speed_mps``. The regression lags the walk by about half its window, and
+the frames add 0.1-0.2 s: on the simulator a 1 m/s walk-in is flagged 0.23-0.27 s after it
+starts at 30 fps and 0.33 s at 15 fps (docs/vision.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from services.vision.height import HeightAverage
+from services.vision.segment import Detection
+from services.vision.settings import VisionSettings
+
+
+@dataclass
+class Track:
+    id: int
+    x_m: float
+    z_m: float
+    first_t: float
+    last_t: float
+    heights: HeightAverage
+    detection: Detection
+    hits: int = 1
+    history: deque[tuple[float, float, float]] = field(default_factory=deque)
+    speed_mps: float = 0.0  # toward the camera
+    vx_mps: float = 0.0
+    approach_run: int = 0
+    approaching: bool = False
+    in_personal_space: bool = False
+    seen_now: bool = True
+
+    def predict(self, t: float) -> tuple[float, float]:
+        dt = t - self.last_t
+        return self.x_m + self.vx_mps * dt, self.z_m - self.speed_mps * dt
+
+
+def _slope(points: list[tuple[float, float]]) -> float:
+    n = len(points)
+    mt = sum(p[0] for p in points) / n
+    mv = sum(p[1] for p in points) / n
+    den = sum((p[0] - mt) ** 2 for p in points)
+    if den <= 0:
+        return 0.0
+    return sum((p[0] - mt) * (p[1] - mv) for p in points) / den
+
+
+class Tracker:
+    def __init__(self, settings: VisionSettings) -> None:
+        self.s = settings
+        self.tracks: list[Track] = []
+        self._next_id = 1
+
+    def update(
+        self, t: float, detections: tuple[Detection, ...], heights: list[float | None]
+    ) -> None:
+        """One frame's detections (and their single height estimates) at message time t."""
+        for tr in self.tracks:
+            tr.seen_now = False
+        pairs = sorted(
+            (math.dist(tr.predict(t), (d.x_m, d.distance_m)), ti, di)
+            for ti, tr in enumerate(self.tracks)
+            for di, d in enumerate(detections)
+        )
+        used_t: set[int] = set()
+        used_d: set[int] = set()
+        for cost, ti, di in pairs:
+            if cost > self.s.track_gate_m or ti in used_t or di in used_d:
+                continue
+            used_t.add(ti)
+            used_d.add(di)
+            self._observe(self.tracks[ti], t, detections[di], heights[di])
+        for di, d in enumerate(detections):
+            if di not in used_d:
+                self._start(t, d, heights[di])
+        self.tracks = [tr for tr in self.tracks if t - tr.last_t <= self.s.track_timeout_s]
+
+    def _start(self, t: float, d: Detection, height: float | None) -> None:
+        tr = Track(
+            id=self._next_id,
+            x_m=d.x_m,
+            z_m=d.distance_m,
+            first_t=t,
+            last_t=t,
+            heights=HeightAverage(self.s.height_samples),
+            detection=d,
+        )
+        self._next_id += 1
+        tr.history.append((t, d.x_m, d.distance_m))
+        tr.heights.add(height)
+        tr.in_personal_space = d.distance_m <= self.s.personal_space_m
+        self.tracks.append(tr)
+
+    def _observe(self, tr: Track, t: float, d: Detection, height: float | None) -> None:
+        s = self.s
+        tr.seen_now = True
+        tr.hits += 1
+        tr.x_m, tr.z_m, tr.last_t, tr.detection = d.x_m, d.distance_m, t, d
+        tr.heights.add(height)
+        tr.history.append((t, d.x_m, d.distance_m))
+        while tr.history and tr.history[0][0] < t - s.speed_window_s:
+            tr.history.popleft()
+        span = tr.history[-1][0] - tr.history[0][0]
+        if len(tr.history) >= 3 and span >= 0.5 * s.speed_window_s:
+            tr.speed_mps = -_slope([(p[0], p[2]) for p in tr.history])
+            tr.vx_mps = _slope([(p[0], p[1]) for p in tr.history])
+        tr.approach_run = tr.approach_run + 1 if tr.speed_mps >= s.approach_speed_mps else 0
+        if not tr.approaching and tr.approach_run >= s.approach_frames:
+            tr.approaching = True
+        elif tr.approaching and tr.speed_mps < s.release_speed_mps:
+            tr.approaching = False
+        limit = s.personal_space_m + (s.personal_space_hysteresis_m if tr.in_personal_space else 0)
+        tr.in_personal_space = d.distance_m <= limit
+
+
+def attend(tracks: list[Track], current: int | None, s: VisionSettings) -> Track | None:
+    """The person to attend to: the closest confirmed one near the optical axis, kept until
+    they leave, unless someone else comes ``switch_margin_m`` closer — and is not just walking
+    past (crossing sideways faster than ``passing_speed_mps``) between the robot and its user."""
+    central = [
+        t for t in tracks if t.hits >= s.confirm_frames and abs(t.x_m) <= s.central_half_width_m
+    ]
+    kept = next((t for t in tracks if t.id == current), None)
+    if kept is None or abs(kept.x_m) > 1.25 * s.central_half_width_m:
+        return min(central, key=lambda t: t.z_m, default=None)
+    challengers = [
+        t
+        for t in central
+        if t is not kept
+        and abs(t.vx_mps) <= s.passing_speed_mps
+        and t.z_m < kept.z_m - s.switch_margin_m
+    ]
+    return min(challengers, key=lambda t: t.z_m, default=kept)
