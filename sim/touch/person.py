@@ -143,10 +143,12 @@ class Variability:
     """Fraction of people who combine gestures by accident (7 of 32 in the paper)."""
     artifacts: float = 1.0
     """Multiplier on body shifts and re-grips."""
-    label_noise: float = 0.03
-    """Chance that the annotator gives a bout a confusable label."""
-    annotation_jitter_s: float = 0.15
-    """SD of the annotator's boundary placement."""
+    label_noise: float = 0.10
+    """Chance that the annotator gives a bout a confusable label. With the jitter below, the
+    calibration knob: these two put the paper's pipeline at about 89 % on the default corpus,
+    next to the paper's 88 % (docs/perception.md), without blurring the gestures themselves."""
+    annotation_jitter_s: float = 0.35
+    """SD of the annotator's boundary placement (marking by eye on plots)."""
     overlap: float = 0.3
     """Difficulty, 0..1: how much the classes' distributions overlap."""
 
