@@ -1,0 +1,174 @@
+"""``huggiebot arms``: the hug controller at 100 Hz between the behavior service and the arm
+driver.
+
+The control loop runs in its own thread (``Service.thread``) on an injectable clock, so it
+never waits on the service's worker. The worker's handlers only hand inputs over: commands,
+the behavior's status (its heartbeat) and liveliness, and the driver's joint feedback.
+Every tick: take the inputs, step the pure controller, send both arms' joint velocities,
+publish ArmState (100 Hz) and any ArmEvents.
+
+Watchdog: behavior publishes commands only on events, so its heartbeat is its ServiceStatus
+(every ``status_period_s``, 1 s by default) and any command; holding someone while behavior
+is silent for ``watchdog_s``, or its liveliness token vanishes, opens the arms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from common import logs
+from common.config import Source, load
+from common.fields import Scalar
+from common.messages import ArmCommand, ArmEvent, ArmState, ServiceStatus
+from common.runtime import Service, ServiceSettings
+from services.arms.core import ArmController, Command, Event
+from services.arms.driver import ArmDriver, BusDriver, combined
+from services.arms.limits import ARMS
+from services.arms.loop import Clock, FixedRateLoop, MonotonicClock
+from services.arms.settings import ArmsSettings, check
+
+log = logging.getLogger("huggiebot.arms")
+BEHAVIOR = "behavior"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "The JACO hug controller: takes ArmCommands on huggiebot/<robot>/arms/command, drives "
+        "both arms through driver/arms/<arm>/{feedback,command} at 100 Hz, publishes ArmState "
+        "(100 Hz) on arms/state and ArmEvents on arms/event. Settings: [arms] in the config "
+        "file or HUGGIEBOT_ARMS_<SETTING> (see 'huggiebot config table')."
+    )
+    parser.add_argument("--rate", dest="rate_hz", help="control rate, Hz (default 100)")
+    parser.add_argument("--watchdog", dest="watchdog_s", help="behavior silence bound, s")
+
+
+@dataclass(frozen=True)
+class _Input:
+    kind: str  # command | heartbeat | behavior_gone
+    payload: Any = None
+    at: float = 0.0
+
+
+class ArmsShell:
+    """Wires the bus, the driver and the controller together around the control loop."""
+
+    def __init__(
+        self,
+        service: Service,
+        settings: ArmsSettings,
+        clock: Clock | None = None,
+        driver: ArmDriver | None = None,
+    ) -> None:
+        self.service = service
+        self.settings = settings
+        self.clock = clock or MonotonicClock()
+        self.driver = driver or BusDriver(service, self.clock)
+        self.core = ArmController(settings, self.clock.now())
+        self.inputs: queue.SimpleQueue[_Input] = queue.SimpleQueue()
+        self.state_pub = service.publisher(service.keys.arms_state, ArmState)
+        self.event_pub = service.publisher(service.keys.arms_event, ArmEvent)
+        self.loop = FixedRateLoop(1.0 / settings.rate_hz, self.tick, self.clock)
+        self.last_phase = ""
+        service.subscribe(service.keys.arms_command, ArmCommand, self._on_command)
+        service.subscribe(service.keys.status(BEHAVIOR), ServiceStatus, self._on_behavior_status)
+        service.watch_alive(self._on_alive, pattern=BEHAVIOR)
+        service.thread(self.loop.run, name="arms-control")
+        service.status_detail = self.detail
+
+    # worker thread: hand over only ----------------------------------------------------------
+    def _on_command(self, msg: ArmCommand, _key: str) -> None:
+        self.inputs.put(_Input("command", Command(msg.id, msg.kind, dict(msg.params))))
+
+    def _on_behavior_status(self, msg: ServiceStatus, _key: str) -> None:
+        self.inputs.put(_Input("heartbeat", at=self.clock.now()))
+
+    def _on_alive(self, name: str, alive: bool) -> None:
+        if name == BEHAVIOR:
+            kind = "heartbeat" if alive else "behavior_gone"
+            self.inputs.put(_Input(kind, at=self.clock.now()))
+
+    # control thread -------------------------------------------------------------------------
+    def tick(self, now: float) -> None:
+        events: list[Event] = []
+        while True:
+            try:
+                item = self.inputs.get_nowait()
+            except queue.Empty:
+                break
+            if item.kind == "command":
+                log.info(
+                    "command %s %s %s", item.payload.kind, item.payload.id, item.payload.params
+                )
+                events += self.core.command(item.payload, now)
+            elif item.kind == "heartbeat":
+                self.core.heartbeat(item.at)
+            else:
+                log.warning("the behavior service's liveliness token is gone")
+                self.core.behavior_lost()
+        readings = self.driver.readings()
+        out = self.core.step(now, combined(readings, now))
+        for index, arm in enumerate(ARMS):
+            self.driver.send(arm, out.velocities_dps[index])
+        self._publish_state(out.phase, readings)
+        for event in events + out.events:
+            self._publish_event(event)
+        if out.phase != self.last_phase:
+            log.info("phase %s", out.phase)
+            self.last_phase = out.phase
+
+    def _publish_state(self, phase: str, readings: dict[str, Any]) -> None:
+        if any(arm not in readings for arm in ARMS):
+            return
+        angles = np.stack([readings[arm].angles_deg for arm in ARMS]).astype(np.float64)
+        torques = np.stack([readings[arm].torques_nm for arm in ARMS]).astype(np.float64)
+        self.state_pub.put(
+            ArmState(
+                seq=self.state_pub.next_seq(),
+                t=time.time(),
+                phase=phase,
+                angles_deg=angles,
+                torques_nm=torques,
+            )
+        )
+
+    def _publish_event(self, event: Event) -> None:
+        level = logging.WARNING if event.kind in ("refused", "fault", "released") else logging.INFO
+        log.log(level, "event %s %s %s", event.kind, event.command_id, event.detail)
+        self.event_pub.put(
+            ArmEvent(
+                seq=self.event_pub.next_seq(),
+                t=time.time(),
+                command_id=event.command_id,
+                kind=event.kind,
+                detail=event.detail,
+            )
+        )
+
+    def detail(self) -> dict[str, Scalar]:
+        out: dict[str, Scalar] = dict(self.core.summary())
+        out.update(self.loop.jitter_ms())
+        out["loop_overruns"] = self.loop.overruns
+        return out
+
+
+def run(args: argparse.Namespace, source: Source) -> int:
+    overrides = {k: getattr(args, k) for k in ("rate_hz", "watchdog_s") if getattr(args, k, None)}
+    source = Source(
+        file=source.file,
+        env=source.env,
+        overrides={**source.overrides, "arms": overrides},
+        overrides_are_text=True,
+    )
+    settings = ServiceSettings.load(source)
+    arms_settings = check(load(ArmsSettings, "arms", source))
+    logs.setup("arms", settings.log)
+    service = Service("arms", settings)
+    ArmsShell(service, arms_settings)
+    return service.run()

@@ -1,0 +1,157 @@
+"""``huggiebot arms-sim``: the simulated JACO arms, served on the bus as the arm driver.
+
+Every 10 ms (wall clock) it applies the latest joint velocity command of each arm (a command
+older than 50 ms counts as zero, as the JACO stops when its commands stop),
+steps the physics and publishes each arm's JointFeedback on driver/arms/<arm>/feedback. The
+person comes from sim/person (SimPerson: torso size and place, lean-back force); a summary of
+the contacts goes to sim/truth (label "arms") ten times a second, for tests and evaluation.
+
+``ArmsSimulator`` attaches all of this to any Service, so the lead's simulator can run the arms
+in its own process; ``ArmsWorld`` is the physics alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from common import logs
+from common.config import Source
+from common.fields import Scalar
+from common.messages import JointCommand, JointFeedback, SimPerson, SimTruth
+from common.runtime import Service, ServiceSettings
+from sim.arms.model import ARMS
+from sim.arms.torso import Torso
+from sim.arms.world import CONTROL_PERIOD_S, ArmsWorld
+
+log = logging.getLogger("huggiebot.arms-sim")
+COMMAND_TIMEOUT_S = 0.05
+TRUTH_EVERY = 10
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__.split("\n\n")[1] if __doc__ else ""
+    parser.add_argument("--girth", type=float, help="start with a person of this girth, m")
+    parser.add_argument("--height", type=float, default=1.70, help="their height, m (1.70)")
+    parser.add_argument("--gap", type=float, default=0.0, help="chest-to-torso gap, m (0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the torque noise")
+
+
+class ArmsSimulator:
+    """The arm simulator on a service: driver keys in and out, person in, truth out."""
+
+    def __init__(self, service: Service, torso: Torso | None = None, seed: int = 0) -> None:
+        self.service = service
+        self.world = ArmsWorld(torso, seed=seed)
+        self._lock = threading.Lock()
+        self._commands: dict[str, tuple[np.ndarray[Any, Any], float]] = {}
+        self._person: SimPerson | None = None
+        self.step_s: deque[float] = deque(maxlen=1000)
+        keys = service.keys
+        self._feedback = {
+            arm: service.publisher(keys.driver_feedback(arm), JointFeedback) for arm in ARMS
+        }
+        self._truth = service.publisher(keys.sim_truth, SimTruth)
+        for arm in ARMS:
+            service.subscribe(keys.driver_command(arm), JointCommand, self._on_command)
+        service.subscribe(keys.sim_person, SimPerson, self._on_person)
+        service.thread(self.run, name="arms-physics")
+        service.status_detail = self.detail
+
+    def _on_command(self, msg: JointCommand, _key: str) -> None:
+        with self._lock:
+            self._commands[msg.arm] = (msg.velocities_dps, time.monotonic())
+
+    def _on_person(self, msg: SimPerson, _key: str) -> None:
+        with self._lock:
+            self._person = msg
+
+    def run(self, stop: threading.Event) -> None:
+        deadline = time.monotonic()
+        ticks = 0
+        while not stop.is_set():
+            delay = deadline - time.monotonic()
+            if delay > 0 and stop.wait(delay):
+                break
+            started = time.monotonic()
+            self.tick(started, publish_truth=ticks % TRUTH_EVERY == 0)
+            self.step_s.append(time.monotonic() - started)
+            ticks += 1
+            deadline += CONTROL_PERIOD_S
+            if time.monotonic() - deadline > CONTROL_PERIOD_S:
+                deadline = time.monotonic()
+
+    def tick(self, now: float, publish_truth: bool = False) -> None:
+        with self._lock:
+            commands = dict(self._commands)
+            person, self._person = self._person, None
+        if person is not None:
+            self._apply_person(person)
+        for arm in ARMS:
+            velocity, at = commands.get(arm, (np.zeros(6), 0.0))
+            self.world.command(arm, velocity if now - at <= COMMAND_TIMEOUT_S else np.zeros(6))
+        self.world.step()
+        stamp = time.time()
+        for arm in ARMS:
+            state = self.world.feedback(arm)
+            pub = self._feedback[arm]
+            pub.put(
+                JointFeedback(
+                    seq=pub.next_seq(),
+                    t=stamp,
+                    arm=arm,
+                    angles_deg=state.angles_deg,
+                    velocities_dps=state.velocities_dps,
+                    torques_nm=state.torques_nm,
+                )
+            )
+        if publish_truth:
+            self._truth.put(
+                SimTruth(seq=self._truth.next_seq(), t=stamp, label="arms", fields=self.truth())
+            )
+
+    def _apply_person(self, person: SimPerson) -> None:
+        torso = Torso(person.girth_m, person.height_m, person.gap_m) if person.present else None
+        if torso != self.world.torso:
+            log.info("person: %s", torso or "nobody")
+        self.world.set_torso(torso)
+        self.world.lean(person.lean_n if person.present else 0.0)
+
+    def truth(self) -> dict[str, Scalar]:
+        touches = self.world.touches()
+        torso = self.world.torso
+        return {
+            "present": torso is not None,
+            "girth_m": torso.girth_m if torso else None,
+            "height_m": torso.height_m if torso else None,
+            "touches": len(touches),
+            "max_depth_m": round(max((t.depth_m for t in touches), default=0.0), 4),
+            "torso_offset_m": round(self.world.torso_offset_m(), 4),
+            "lean_n": self.world.lean_n,
+        }
+
+    def detail(self) -> dict[str, Scalar]:
+        out: dict[str, Scalar] = {"sim_time_s": round(self.world.time_s, 2)}
+        if self.step_s:
+            mean = float(np.mean(self.step_s))
+            out["step_ms"] = round(mean * 1e3, 3)
+            out["realtime_factor"] = round(CONTROL_PERIOD_S / mean, 1) if mean > 0 else None
+        return out
+
+
+def run(args: argparse.Namespace, source: Source) -> int:
+    settings = ServiceSettings.load(source)
+    logs.setup("arms-sim", settings.log)
+    torso = Torso(args.girth, args.height, args.gap) if args.girth else None
+    service = Service("arms-sim", settings)
+    ArmsSimulator(service, torso, seed=args.seed)
+    service.on_start(
+        lambda: log.info("simulated JACO arms ready%s", f", person {torso}" if torso else "")
+    )
+    return service.run()

@@ -1,0 +1,44 @@
+"""A test-side publisher on the real bus: puts messages on any key, holds liveliness tokens."""
+
+from __future__ import annotations
+
+from types import TracebackType
+
+import zenoh
+
+from common.bus import open_session
+from common.config import BusSettings
+from common.messages import Message
+
+
+class Sender:
+    def __init__(self, port: int) -> None:
+        self._session = open_session(BusSettings(port=port))
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self.seq = 0
+
+    def put(self, key: str, msg: Message) -> None:
+        if key not in self._publishers:
+            self._publishers[key] = self._session.declare_publisher(key)
+        self._publishers[key].put(msg.encode())
+
+    def token(self, key: str) -> zenoh.LivelinessToken:
+        """Hold a liveliness token (as a service would); undeclare it to vanish."""
+        return self._session.liveliness().declare_token(key)
+
+    def next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def close(self) -> None:
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self._session.close()
+
+    def __enter__(self) -> Sender:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()

@@ -1,0 +1,135 @@
+"""A real `huggiebot arms` process driving a real `huggiebot arms-sim` process over the bus."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from common.keys import Keys
+from common.messages import ArmCommand, ArmEvent, ArmState, ServiceStatus, SimPerson, SimTruth
+from tests.helpers.bus_probe import Probe
+from tests.helpers.bus_send import Sender
+from tests.helpers.procs import Procs, wait_until
+
+pytestmark = pytest.mark.integration
+KEYS = Keys("huggie")
+
+
+class Behavior:
+    """Stands in for the behavior service: its liveliness token, its status heartbeat, and
+    the commands it sends."""
+
+    def __init__(self, tx: Sender) -> None:
+        self.tx = tx
+        self.token = tx.token(KEYS.alive("behavior"))
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True)
+        self.thread.start()
+
+    def _beat(self) -> None:
+        while not self.stop.wait(0.25):
+            self.tx.put(
+                KEYS.status("behavior"),
+                ServiceStatus(
+                    seq=self.tx.next_seq(),
+                    t=time.time(),
+                    service="behavior",
+                    state="running",
+                    uptime_s=1.0,
+                    received=0,
+                    published=0,
+                    dropped_invalid=0,
+                    dropped_overflow=0,
+                    detail={},
+                ),
+            )
+
+    def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
+        msg = ArmCommand(seq=self.tx.next_seq(), t=time.time(), id=cmd_id, kind=kind, params=params)
+        self.tx.put(KEYS.arms_command, msg)
+
+    def vanish(self) -> None:
+        self.stop.set()
+        self.token.undeclare()
+
+
+@pytest.fixture
+def behavior(bus_port: int) -> Iterator[Behavior]:
+    with Sender(bus_port) as tx:
+        stand_in = Behavior(tx)
+        yield stand_in
+        stand_in.stop.set()
+
+
+def event(probe: Probe[ArmEvent], kind: str, cmd_id: str, timeout: float) -> ArmEvent:
+    def found() -> ArmEvent | None:
+        return next(
+            (e for e in probe.snapshot() if e.kind == kind and e.command_id == cmd_id), None
+        )
+
+    got: ArmEvent = wait_until(found, timeout)
+    return got
+
+
+def test_the_arms_service_hugs_the_simulated_person_over_the_bus(
+    procs: Procs, bus_port: int, behavior: Behavior
+) -> None:
+    with (
+        Probe(bus_port, KEYS.arms_event, ArmEvent) as events,
+        Probe(bus_port, KEYS.arms_state, ArmState) as states,
+        Probe(bus_port, KEYS.sim_truth, SimTruth) as truth,
+        Sender(bus_port) as world,
+    ):
+        sim = procs.huggiebot("arms-sim", "--girth", "1.0", "--height", "1.70", name="arms-sim")
+        arms = procs.huggiebot("arms", name="arms", env={"HUGGIEBOT_ARMS_WATCHDOG_S": "2"})
+        sim.wait_for_output("simulated JACO arms ready", timeout=20)
+        wait_until(lambda: states.snapshot() and states.snapshot()[-1].phase == "rest", 20)
+        before, started = len(states.snapshot()), time.monotonic()
+        time.sleep(1.0)
+        rate = (len(states.snapshot()) - before) / (time.monotonic() - started)
+        assert 85 <= rate <= 110, rate
+
+        behavior.send("invite", "i1")
+        event(events, "invite_reached", "i1", timeout=10)
+        behavior.send("embrace", "e1", height_m=1.70)
+        closed = event(events, "closed", "e1", timeout=10)
+        assert all(v for k, v in closed.detail.items() if k.endswith("_stopped"))
+        assert states.snapshot()[-1].phase == "embraced"
+        touch = wait_until(lambda: [m for m in truth.snapshot()[-3:] if m.fields["touches"]], 2)
+        assert 0 < float(touch[-1].fields["max_depth_m"] or 0) < 0.05
+
+        behavior.send("gesture", "g1", gesture="hug")
+        refused = event(events, "refused", "g1", timeout=2)
+        assert "unknown gesture" in str(refused.detail["reason"])
+        behavior.send("gesture", "g2", gesture="rub")
+        event(events, "gesture_started", "g2", timeout=2)
+        finished = event(events, "gesture_finished", "g2", timeout=4)
+        assert finished.detail["duration_s"] == pytest.approx(2.0, abs=0.1)
+
+        lean = SimPerson(
+            seq=1, t=time.time(), present=True, girth_m=1.0, height_m=1.70, gap_m=0.0, lean_n=300
+        )
+        world.put(KEYS.sim_person, lean)
+        released = event(events, "released", "e1", timeout=3)
+        assert released.detail["reason"] == "torque"
+        assert float(released.detail["torque_nm"] or 0) > 20.0
+
+        # hug again, then the behavior service vanishes: the watchdog lets go
+        world.put(KEYS.sim_person, SimPerson(**{**lean.to_dict(), "seq": 2, "lean_n": 0.0}))
+        behavior.send("invite", "i2")
+        event(events, "invite_reached", "i2", timeout=15)
+        behavior.send("embrace", "e2", height_m=1.70)
+        event(events, "closed", "e2", timeout=10)
+        behavior.vanish()
+        gone = event(events, "released", "e2", timeout=3)
+        assert gone.detail["reason"] == "watchdog"
+        wait_until(lambda: states.snapshot()[-1].phase == "releasing", 1)
+
+        assert events.invalid == 0 and states.invalid == 0
+        arms.signal(signal.SIGTERM)
+        assert arms.wait(timeout=5) == 0
+        assert "Traceback" not in arms.stderr() + sim.stderr()

@@ -1,0 +1,182 @@
+"""The real controller on the MuJoCo arms and torso, in-process and in lockstep at 100 Hz."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from services.arms import poses
+from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
+from services.arms.settings import ArmsSettings
+from sim.arms.torso import Torso
+from tests.helpers.arms_rig import sim_rig, world_of
+from tests.helpers.fake_arms import Rig
+
+S = ArmsSettings()
+BAND_NM = (0.5, 0.75 * S.release_nm)
+"""A closed embrace presses on the person (above 0.5 Nm on each involved joint) and stays well
+below the lean-back threshold, so holding never reads as leaning back."""
+MAX_DEPTH_M = 0.05
+"""Padded arms sink a few centimetres into a clothed person; deeper is passing through."""
+
+
+def embraced(girth: float, height: float, settings: ArmsSettings = S) -> Rig:
+    rig = sim_rig(Torso(girth, height), settings)
+    rig.embrace(height_m=height)
+    return rig
+
+
+def mean_torques(rig: Rig, seconds: float) -> np.ndarray:
+    start = len(rig.log)
+    rig.run(seconds)
+    return np.mean([np.abs(entry[4]) for entry in rig.log[start:]], axis=0)
+
+
+def max_depth(rig: Rig, seconds: float) -> float:
+    deepest = 0.0
+    for _ in range(round(seconds / 0.01)):
+        rig.step()
+        deepest = max([deepest, *(t.depth_m for t in world_of(rig).touches())])
+    return deepest
+
+
+@pytest.mark.parametrize(
+    ("girth", "height"),
+    [(0.7, 1.40), (1.0, 1.66), (1.3, 1.93), (1.0, 2.00), (1.3, 1.40), (0.7, 1.93)],
+)
+def test_arms_close_on_every_torso_and_every_joint_stops_on_contact(
+    girth: float, height: float
+) -> None:
+    rig = sim_rig(Torso(girth, height))
+    rig.send("invite", "i")
+    rig.run_until("invite_reached", 15)
+    start = len(rig.log)
+    rig.send("embrace", "e", height_m=height)
+    closed = rig.run_until("closed", 15)
+    assert "released" not in rig.kinds()
+    for side in ("left", "right"):
+        for joint in ("shoulder", "elbow"):
+            assert closed.detail[f"{side}_{joint}_stopped"] is True, closed.detail
+    # each stop came from contact, before the goal "smaller than any person"
+    goal = poses.embrace_waypoints(height, S)[-1]
+    angles = rig.log[-1][1]
+    assert all(((goal - angles) * poses.INWARD)[a, j] > 5.0 for a, j in INVOLVED)
+    peak = max(np.abs(entry[4]).max() for entry in rig.log[start:])
+    assert peak < S.release_nm
+    # Eq. 2 at this height, the right arm 20° higher
+    left, right = poses.lifts(height, S)
+    assert angles[0, LIFT] == pytest.approx(left, abs=1.0)
+    assert angles[1, LIFT] == pytest.approx(right, abs=1.0)
+    held = mean_torques(rig, 1.0)
+    for a, j in INVOLVED:
+        assert BAND_NM[0] <= held[a, j] <= BAND_NM[1], (a, j, held)
+    touching = {t.geom.split("_")[0] for t in world_of(rig).touches()}
+    assert touching == {"left", "right"}
+    assert max_depth(rig, 0.5) < MAX_DEPTH_M
+
+
+def test_gestures_on_the_simulated_arms_match_the_paper() -> None:
+    rig = embraced(1.0, 1.66)
+    rig.run(0.5)
+    expected = {
+        "rub": [((0, LIFT), 3.0)],
+        "pat": [((0, ELBOW), 3.0), ((0, ELBOW), -3.0)],
+        "squeeze": [((a, j), v) for a in (0, 1) for j, v in ((SHOULDER, 1.0), (ELBOW, 3.0))],
+    }
+    for name, checks in expected.items():
+        base = rig.log[-1][1].copy()
+        start = len(rig.log)
+        rig.send("gesture", name, gesture=name)
+        done = rig.run_until("gesture_finished", 4)
+        assert done.detail["duration_s"] == pytest.approx(S.gesture_s, abs=0.05)
+        rig.run(0.5)
+        moved = np.array([entry[1] for entry in rig.log[start:]]) - base
+        for (arm, joint), value in checks:
+            track = moved[:, arm, joint] * (poses.INWARD[arm, joint] if name == "squeeze" else 1)
+            reached = track.max() if value > 0 else track.min()
+            assert reached == pytest.approx(value, abs=0.35), (name, arm, joint, reached)
+        # the motion itself lasts about the gesture's time, and comes back
+        busy = np.nonzero(np.abs(moved[:, :, :3]).max(axis=(1, 2)) > 0.3)[0]
+        assert (busy[-1] - busy[0]) * 0.01 == pytest.approx(S.gesture_s, abs=0.35)
+        assert np.abs(moved[-1, :, :3]).max() < 0.4
+        assert rig.phase() == "embraced"
+
+
+def test_the_held_squeeze_holds_on_the_simulated_arms_until_stopped() -> None:
+    rig = embraced(1.0, 1.66)
+    base = rig.log[-1][1].copy()
+    rig.send("squeeze_start", "s")
+    rig.run(1.0)
+    for _ in range(3):
+        rig.run(1.5)
+        inward = (rig.log[-1][1] - base) * poses.INWARD
+        assert inward[:, ELBOW] == pytest.approx([3.0, 3.0], abs=0.35)
+        assert rig.phase() == "squeezing"
+    rig.send("squeeze_stop", "s2")
+    done = rig.run_until("gesture_finished", 2)
+    assert done.detail["duration_s"] > 5.0
+    rig.run(0.5)
+    assert np.abs(rig.log[-1][1] - base)[:, :3].max() < 0.4
+
+
+@pytest.mark.parametrize(("gesture", "limit"), [(None, 20.0), ("squeeze", 40.0)])
+def test_leaning_back_releases_on_the_first_reading_over_the_threshold(
+    gesture: str | None, limit: float
+) -> None:
+    rig = embraced(1.0, 1.66)
+    if gesture:
+        rig.send("squeeze_start", "s")
+        rig.run(1.0)
+    world = world_of(rig)
+    start = len(rig.log)
+    for step in range(800):
+        world.lean(min(2.0 * step, 400.0))
+        rig.step()
+        if "released" in rig.kinds():
+            break
+    released = next(e for e in rig.events if e.kind == "released")
+    assert released.detail["reason"] == "torque"
+    assert released.detail["threshold_nm"] == limit
+    readings = [np.abs(entry[4]).max() for entry in rig.log[start:]]
+    first_over = next(i for i, r in enumerate(readings) if r > limit)
+    assert first_over == len(readings) - 1  # released in the period of the first reading over
+    if gesture:
+        assert max(readings[:first_over]) > S.release_nm  # 20-40 Nm did not release mid-squeeze
+    angles_then = rig.log[-1][1].copy()
+    rig.run(1.0)
+    opened = (angles_then - rig.log[-1][1]) * poses.INWARD
+    assert (opened[:, [SHOULDER, ELBOW]] > 5.0).all()
+    world.lean(0.0)
+    rig.run_until("at_rest", 20)
+    assert world.touches() == []
+
+
+def test_the_watchdog_opens_the_arms_when_behavior_goes_silent() -> None:
+    rig = embraced(1.0, 1.66, dataclasses.replace(S, watchdog_s=1.0))
+    rig.behavior_alive = False
+    released = rig.run_until("released", 2)
+    assert released.detail["reason"] == "watchdog"
+    rig.run_until("at_rest", 20)
+    assert world_of(rig).touches() == []
+
+
+def test_estop_halts_the_arms_mid_closing_and_rest_rearms() -> None:
+    rig = sim_rig(Torso(1.0, 1.66))
+    rig.send("invite", "i")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e", height_m=1.66)
+    rig.run(1.0)
+    got = rig.send("estop", "x")
+    assert got[-1].kind == "released" and got[-1].detail["reason"] == "estop"
+    rig.run(0.3)
+    state = world_of(rig).joint_state()
+    assert np.abs(state.velocities_dps).max() < 1.0
+    held = state.angles_deg.copy()
+    rig.run(1.0)
+    # zero velocity holds the arms where they stopped (the firmware loop settles within 1°)
+    assert np.abs(world_of(rig).joint_state().angles_deg - held).max() < 1.0
+    assert rig.send("gesture", "g", gesture="rub")[0].kind == "refused"
+    rig.send("rest", "r")
+    rig.run_until("at_rest", 20)

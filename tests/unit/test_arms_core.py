@@ -1,0 +1,379 @@
+"""The hug controller on kinematic fake arms, a fake clock and scripted torques."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from services.arms import poses
+from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
+from services.arms.settings import ArmsSettings
+from tests.helpers.fake_arms import FakeArms, Rig
+
+S = ArmsSettings()
+
+
+def torque_on(arm: int, joint: int, value: float) -> np.ndarray:
+    out = np.zeros((2, 6))
+    out[arm, joint] = value
+    return out
+
+
+def turning_points(x: np.ndarray, swing: float = 0.5) -> list[float]:
+    """The extremes of a signal, ignoring wiggles smaller than ``swing``."""
+    turns: list[float] = []
+    extreme, direction = float(x[0]), 0.0
+    for value in map(float, x[1:]):
+        if direction == 0:
+            if abs(value - float(x[0])) > swing:
+                direction, extreme = float(np.sign(value - float(x[0]))), value
+        elif (value - extreme) * direction > 0:
+            extreme = value
+        elif abs(value - extreme) > swing:
+            turns.append(extreme)
+            direction, extreme = -direction, value
+    return turns
+
+
+def fake(rig: Rig) -> FakeArms:
+    assert isinstance(rig.arms, FakeArms)
+    return rig.arms
+
+
+def embraced_rig(**settings: float) -> Rig:
+    rig = Rig(settings=dataclasses.replace(S, **settings))
+    rig.embrace(contact=20.0)
+    rig.run(0.5)
+    return rig
+
+
+def test_parked_arms_start_at_rest_and_elsewhere_stopped() -> None:
+    assert Rig().phase() == "rest"
+    elsewhere = Rig(arms=FakeArms(angles=poses.HUG_REQUEST.copy()))
+    assert elsewhere.phase() == "stopped"
+    assert elsewhere.send("invite")[0].kind == "refused"
+
+
+def test_invite_lifts_the_arms_to_the_hug_request_pose() -> None:
+    rig = Rig()
+    assert [e.kind for e in rig.send("invite", "i1")] == ["accepted"]
+    event = rig.run_until("invite_reached", 15)
+    assert event.command_id == "i1"
+    assert np.abs(fake(rig).angles - poses.HUG_REQUEST).max() < 0.2
+    assert rig.phase() == "inviting"
+
+
+def test_each_involved_joint_stops_where_its_3_reading_mean_passes_its_threshold() -> None:
+    rig = Rig()
+    contacts = {(0, SHOULDER): 25.0, (0, ELBOW): 30.0, (1, SHOULDER): 15.0, (1, ELBOW): 40.0}
+    fake(rig).contact_inward_deg = contacts
+    rig.send("invite")
+    rig.run_until("invite_reached", 15)
+    start = len(rig.log)
+    rig.send("embrace", "e1", height_m=1.66)
+    closed = rig.run_until("closed", 30)
+    assert closed.command_id == "e1" and rig.phase() == "embraced"
+    stiffness = fake(rig).stiffness
+    for (arm, joint), at in contacts.items():
+        label = f"{('left', 'right')[arm]}_{'shoulder' if joint == SHOULDER else 'elbow'}"
+        assert closed.detail[f"{label}_stopped"] is True
+        # replay the torques the controller saw: the stop is the first step whose mean passed
+        angles = np.array([entry[1][arm, joint] for entry in rig.log[start:]])
+        inward = (angles - poses.HUG_REQUEST[arm, joint]) * poses.INWARD[arm, joint]
+        torque = stiffness * np.maximum(0.0, inward - at)
+        mean = np.convolve(torque, np.ones(3) / 3, mode="full")[: len(torque)]
+        first = int(np.argmax(mean > S.stop_shoulder_nm))
+        assert closed.detail[f"{label}_deg"] == pytest.approx(angles[first], abs=0.01)
+        assert closed.detail[f"{label}_nm"] == pytest.approx(mean[first], abs=0.01)
+        assert abs(fake(rig).angles[arm, joint] - angles[first]) < 0.3  # and stays there
+    rig.run(2.0)
+    held = fake(rig).torques()
+    assert all(abs(held[a, j]) < S.release_nm for a, j in INVOLVED)
+
+
+def test_a_single_spike_does_not_stop_a_joint() -> None:
+    rig = Rig()
+    fake(rig).contact_inward_deg = {j: 30.0 for j in INVOLVED}
+    rig.send("invite")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e1", height_m=1.66)
+    rig.run(1.5)
+    spike_at = fake(rig).t
+    spike = 15.0  # over the 6 Nm threshold, but its 3-reading mean is not
+    fake(rig).extra = lambda t: torque_on(0, ELBOW, spike if abs(t - spike_at) < 0.005 else 0.0)
+    rig.run(0.1)
+    assert not rig.core.stopped.any()
+    closed = rig.run_until("closed", 30)
+    assert closed.detail["left_elbow_nm"] < 15.0
+
+
+def test_without_a_body_the_arms_reach_the_goal_and_say_nothing_stopped() -> None:
+    rig = Rig()
+    rig.send("invite")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e1", height_m=1.66)
+    closed = rig.run_until("closed", 40)
+    assert not any(
+        closed.detail[f"{side}_{j}_stopped"]
+        for side in ("left", "right")
+        for j in ("shoulder", "elbow")
+    )
+    goal = poses.embrace_waypoints(1.66, S)[-1]
+    assert np.abs(fake(rig).angles - goal).max() < 0.3
+
+
+@pytest.mark.parametrize("height", [1.40, 1.66, 1.93, 2.00, None])
+def test_the_user_height_sets_the_shoulder_lift_by_eq2(height: float | None) -> None:
+    rig = Rig()
+    closed = rig.embrace(contact=20.0, height_m=height)
+    left, right = poses.lifts(height if height is not None else S.default_height_m, S)
+    assert fake(rig).angles[0, LIFT] == pytest.approx(left, abs=0.2)
+    assert fake(rig).angles[1, LIFT] == pytest.approx(right, abs=0.2)
+    assert (360 - fake(rig).angles[1, LIFT]) - fake(rig).angles[0, LIFT] == pytest.approx(
+        20, abs=0.3
+    )
+    assert closed.detail["left_lift_deg"] == pytest.approx(left, abs=0.01)
+    accepted = [e for e in rig.events if e.kind == "accepted" and e.detail["command"] == "embrace"]
+    assert accepted[0].detail["defaulted"] is (height is None)
+
+
+@pytest.mark.parametrize(
+    ("name", "joint", "peaks"),
+    [("rub", (0, LIFT), [3.0, 0.0, 3.0]), ("pat", (0, ELBOW), [3.0, -3.0, 3.0, -3.0])],
+)
+def test_rub_and_pat_move_the_left_arm_as_the_paper_says(
+    name: str, joint: tuple[int, int], peaks: list[float]
+) -> None:
+    rig = embraced_rig()
+    base = fake(rig).angles.copy()
+    start = len(rig.log)
+    got = rig.send("gesture", "g1", gesture=name)
+    assert [e.kind for e in got] == ["accepted", "gesture_started"]
+    assert rig.phase() == "gesture"
+    done = rig.run_until("gesture_finished", 5)
+    assert done.detail["duration_s"] == pytest.approx(S.gesture_s, abs=0.05)
+    assert rig.phase() == "embraced"
+    rig.run(0.3)
+    trace = np.array([entry[1][joint] for entry in rig.log[start:]]) - base[joint]
+    assert turning_points(trace) == pytest.approx(peaks, abs=0.15)
+    assert abs(trace[-1]) < 0.1
+    others = np.array([entry[1] for entry in rig.log[start:]]) - base
+    others[:, joint[0], joint[1]] = 0
+    assert np.abs(others).max() < 0.1
+
+
+def test_the_fixed_squeeze_tightens_all_four_joints_and_lets_go_again() -> None:
+    rig = embraced_rig()
+    base = fake(rig).angles.copy()
+    rig.send("gesture", "g1", gesture="squeeze")
+    rig.run(1.0)
+    inward = (fake(rig).angles - base) * poses.INWARD
+    assert inward[:, SHOULDER] == pytest.approx([1.0, 1.0], abs=0.1)
+    assert inward[:, ELBOW] == pytest.approx([3.0, 3.0], abs=0.15)
+    done = rig.run_until("gesture_finished", 3)
+    assert done.detail["duration_s"] == pytest.approx(S.gesture_s, abs=0.05)
+    rig.run(0.3)
+    assert np.abs(fake(rig).angles - base).max() < 0.1
+
+
+def test_the_held_squeeze_lasts_until_squeeze_stop() -> None:
+    rig = embraced_rig()
+    base = fake(rig).angles.copy()
+    started = rig.send("squeeze_start", "s1")
+    assert [e.kind for e in started] == ["accepted", "gesture_started"]
+    assert started[1].detail["modal"] is True
+    for _ in range(4):
+        rig.run(2.0)
+        assert rig.phase() == "squeezing"
+        inward = (fake(rig).angles - base) * poses.INWARD
+        assert inward[:, ELBOW] == pytest.approx([3.0, 3.0], abs=0.15)
+    assert "gesture_finished" not in rig.kinds()
+    assert rig.send("squeeze_start", "s2")[0].kind == "refused"
+    rig.send("squeeze_stop", "s3")
+    done = rig.run_until("gesture_finished", 2)
+    assert done.command_id == "s1" and done.detail["duration_s"] > 8.0
+    rig.run(0.3)
+    assert rig.phase() == "embraced"
+    assert np.abs(fake(rig).angles - base).max() < 0.1
+
+
+def test_a_rub_layers_on_a_held_squeeze() -> None:
+    rig = embraced_rig()
+    rig.send("squeeze_start", "s1")
+    rig.run(1.0)
+    assert [e.kind for e in rig.send("gesture", "g1", gesture="rub")] == [
+        "accepted",
+        "gesture_started",
+    ]
+    assert rig.phase() == "gesture"
+    assert rig.send("gesture", "g2", gesture="squeeze")[0].kind == "refused"
+    rig.run_until("gesture_finished", 3)
+    assert rig.phase() == "squeezing"
+
+
+@pytest.mark.parametrize(("gesturing", "limit"), [(False, 20.0), (True, 40.0)])
+def test_one_reading_above_the_lean_back_threshold_opens_at_once(
+    gesturing: bool, limit: float
+) -> None:
+    rig = embraced_rig()
+    if gesturing:
+        rig.send("squeeze_start", "s1")
+        rig.run(1.0)
+    arms = fake(rig)
+    arms.contact_inward_deg = {}  # only the scripted lean-back torque from here on
+    arms.extra = lambda t: torque_on(1, SHOULDER, -(limit - 0.5))
+    rig.run(0.5)
+    assert "released" not in rig.kinds()
+    before = arms.angles.copy()
+    over = len(rig.log)
+    arms.extra = lambda t: torque_on(1, SHOULDER, -(limit + 0.5))
+    rig.step()
+    released = [e for e in rig.events if e.kind == "released"]
+    assert released and released[0].detail["reason"] == "torque"
+    assert released[0].detail["joint"] == "right_shoulder"
+    assert released[0].detail["threshold_nm"] == limit
+    assert len(rig.log) == over + 1  # in the very control period that saw the reading
+    arms.extra = None
+    rig.run(1.0)
+    outward = (before - arms.angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 2.0).all()
+    rig.run_until("at_rest", 20)
+    assert np.abs(arms.angles - poses.REST).max() < 0.3
+
+
+def test_release_command_opens_and_answers_released_command() -> None:
+    rig = embraced_rig()
+    got = rig.send("release", "r1", reason="contact_off")
+    assert [e.kind for e in got] == ["accepted", "released"]
+    assert got[1].detail["reason"] == "command"
+    rig.run_until("at_rest", 20)
+    again = rig.send("release", "r2", reason="contact_off")
+    assert again[1].kind == "released" and again[1].detail["holding"] is False
+
+
+def test_watchdog_opens_when_behavior_falls_silent() -> None:
+    rig = embraced_rig(watchdog_s=1.0)
+    rig.behavior_alive = False
+    silent_from = rig.now
+    released = rig.run_until("released", 3)
+    assert released.detail["reason"] == "watchdog"
+    assert rig.now - silent_from == pytest.approx(1.0, abs=0.05)
+
+
+def test_watchdog_opens_at_once_when_behavior_liveliness_vanishes() -> None:
+    rig = embraced_rig()
+    rig.behavior_alive = False
+    rig.core.behavior_lost()
+    rig.step()
+    released = [e for e in rig.events if e.kind == "released"]
+    assert released and released[0].detail == {"reason": "watchdog", "behavior": "token gone"}
+
+
+def test_watchdog_leaves_arms_at_rest_alone() -> None:
+    rig = Rig(settings=dataclasses.replace(S, watchdog_s=0.5))
+    rig.behavior_alive = False
+    rig.run(2.0)
+    assert rig.kinds() == []
+
+
+def test_estop_stops_every_joint_and_needs_rest_to_rearm() -> None:
+    rig = Rig()
+    fake(rig).contact_inward_deg = {j: 30.0 for j in INVOLVED}
+    rig.send("invite")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e1", height_m=1.66)
+    rig.run(1.0)
+    got = rig.send("estop", "x1")
+    assert [e.kind for e in got] == ["accepted", "released"]
+    assert got[1].detail["reason"] == "estop"
+    out = rig.step()
+    assert out.phase == "stopped" and not out.velocities_dps.any()
+    held = fake(rig).angles.copy()
+    rig.run(1.0)
+    assert np.abs(fake(rig).angles - held).max() == 0
+    for kind, params in (("invite", {}), ("embrace", {"height_m": 1.7}), ("release", {})):
+        refused = rig.send(kind, **params)
+        assert refused[0].kind == "refused" and "rest" in str(refused[0].detail["reason"])
+    assert rig.send("rest", "r1")[0].kind == "accepted"
+    rig.run_until("at_rest", 30)
+    assert rig.send("invite")[0].kind == "accepted"
+
+
+def test_commands_outside_the_limits_or_out_of_turn_are_refused_with_a_reason() -> None:
+    rig = Rig()
+    cases = [
+        (("gesture",), {"gesture": "rub"}, "not embracing"),
+        (("embrace",), {"height_m": "tall"}, "not a number"),
+        (("embrace",), {"height_m": 5.0}, "not a person's height"),
+        (("squeeze_stop",), {}, "not squeezing"),
+    ]
+    for (kind,), params, why in cases:
+        got = rig.send(kind, **params)
+        assert got[0].kind == "refused", (kind, got)
+        assert why in str(got[0].detail["reason"]) and got[0].detail["command"] == kind
+    rig.embrace(contact=20.0)
+    for kind, params, why in [
+        ("invite", {}, "holding a person"),
+        ("embrace", {"height_m": 1.7}, "holding a person"),
+        ("gesture", {"gesture": "hug"}, "unknown gesture"),
+    ]:
+        got = rig.send(kind, **params)
+        assert got[0].kind == "refused" and why in str(got[0].detail["reason"])
+    rig.send("gesture", "g1", gesture="pat")
+    busy = rig.send("gesture", "g2", gesture="rub")
+    assert busy[0].kind == "refused" and "still running" in str(busy[0].detail["reason"])
+
+
+def test_a_gesture_that_would_pass_a_joint_limit_is_refused() -> None:
+    rig = Rig()
+    rig.embrace(contact=None)  # nobody there: the left elbow closes to its 40° goal
+    rig.core.s = dataclasses.replace(S, limit_margin_deg=19.0)  # joint 3 allowed 38-322°
+    got = rig.send("gesture", "g1", gesture="pat")
+    assert got[0].kind == "refused"
+    assert "left joint 3 would go to 37.0°, outside 38-322°" in str(got[0].detail["reason"])
+    assert rig.send("gesture", "g2", gesture="rub")[0].kind == "accepted"
+
+
+def test_a_gesture_faster_than_the_jaco_allows_is_refused() -> None:
+    rig = embraced_rig(gesture_s=0.2)
+    got = rig.send("gesture", "g1", gesture="rub")
+    assert got[0].kind == "refused" and "36°/s limit" in str(got[0].detail["reason"])
+
+
+def test_lost_feedback_while_holding_is_a_fault_and_rest_rearms() -> None:
+    rig = embraced_rig()
+    rig.feedback_ok = False
+    rig.run(0.5)
+    faults = [e for e in rig.events if e.kind == "fault"]
+    assert len(faults) == 1 and "no joint feedback" in str(faults[0].detail["reason"])
+    out = rig.step()
+    assert out.phase == "fault" and not out.velocities_dps.any()
+    assert rig.send("invite")[0].kind == "refused"
+    rig.feedback_ok = True
+    rig.step()
+    assert rig.send("invite")[0].kind == "refused"
+    assert rig.send("release", "r1")[0].kind == "accepted"
+    rig.run_until("at_rest", 30)
+
+
+def test_a_short_feedback_gap_at_rest_is_no_fault() -> None:
+    rig = Rig()
+    rig.feedback_ok = False
+    rig.run(1.0)
+    rig.feedback_ok = True
+    rig.run(0.1)
+    assert rig.kinds() == [] and rig.phase() == "rest"
+
+
+def test_velocity_commands_never_exceed_the_jaco_limits() -> None:
+    rig = Rig()
+    rig.embrace(contact=20.0)
+    rig.send("gesture", "g", gesture="pat")
+    rig.run(3.0)
+    rig.send("release", "r")
+    rig.run_until("at_rest", 20)
+    velocities = np.array([entry[2] for entry in rig.log])
+    assert (np.abs(velocities[:, :, :3]) <= 36.0 + 1e-9).all()
+    assert (np.abs(velocities[:, :, 3:]) <= 48.0 + 1e-9).all()
