@@ -1,9 +1,11 @@
 """``huggiebot sim``: the whole robot in simulation on this machine.
 
 The simulated world stands where the hardware stands: a fake chest board on a pseudo-terminal
-(fed by the touch model: nobody, then a visitor's hug, then nobody...), and the real services
-run unchanged against it as separate processes on the bus. The launcher supervises them
-(restarting one that dies, as compose would), prints a one-line summary every few seconds and
+(the touch model), a depth camera on camera/depth (simulated people), two JACO arms in MuJoCo
+serving the arm driver keys (``huggiebot arms-sim``), and visitors who walk in, are invited,
+hug and leave (``sim/world.py``). The real services run unchanged against it as separate
+processes: sensor, perception, vision, behavior, arms. The launcher supervises them
+(restarting one that dies, as compose would), prints a summary line every few seconds, and
 stops everything cleanly on Ctrl-C or after ``--duration``.
 """
 
@@ -16,6 +18,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -24,17 +27,28 @@ from pathlib import Path
 import numpy as np
 
 from common import logs
-from common.cli import COMMANDS
 from common.config import Source
-from common.messages import BehaviorState, SensorStatus, ServiceStatus, SimTruth
+from common.messages import (
+    ArmEvent,
+    BehaviorState,
+    DepthFrame,
+    GestureEstimate,
+    SensorStatus,
+    ServiceStatus,
+    SimPerson,
+    Speech,
+)
 from common.runtime import Service, ServiceSettings
+from sim.camera.camera import CameraSim
+from sim.camera.noise import NoiseModel
+from sim.camera.scenario import Scenario
 from sim.chestboard import FakeChestBoard
-from sim.touch.stream import Sample, endless_session
+from sim.world import Stage, Story
 
 log = logging.getLogger("huggiebot.sim")
 
-# What the robot is made of, and what of it exists yet (the rest is said, not hidden).
-NOT_YET_BUILT = ("perception", "vision", "arms")
+CAMERA_HZ = 15.0
+RESTING_PA = 100_800.0  # the untouched chamber: room pressure plus its inflation
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -42,12 +56,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=0.0, help="stop after S seconds (0: run until Ctrl-C)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated people")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated visitors")
     parser.add_argument(
         "--summary-every", type=float, default=2.0, help="seconds between summary lines"
     )
     parser.add_argument(
-        "--no-behavior", action="store_true", help="do not start the behavior service"
+        "--model",
+        type=Path,
+        default=Path("models/gesture.onnx"),
+        help="gesture model; trained on a simulated corpus first if missing",
+    )
+    parser.add_argument(
+        "--only-chest",
+        action="store_true",
+        help="only the chest: fake board, sensor and perception",
     )
 
 
@@ -71,7 +93,7 @@ class Child:
         if self.popen is not None and self.popen.poll() is None:
             self.popen.send_signal(signal.SIGTERM)
             try:
-                self.popen.wait(timeout=3)
+                self.popen.wait(timeout=4)
             except subprocess.TimeoutExpired:
                 self.popen.kill()
                 self.popen.wait(timeout=3)
@@ -81,71 +103,189 @@ class Child:
 class Dashboard:
     sensor: SensorStatus | None = None
     behavior: BehaviorState | None = None
-    truth: str = "-"
+    gesture: str = "-"
     services: dict[str, ServiceStatus] = field(default_factory=dict)
 
-    def line(self, elapsed: float) -> str:
-        parts = [f"{elapsed:6.0f} s"]
-        if self.sensor is not None:
-            faults = sum(v for v in self.sensor.parse_errors.values() if isinstance(v, int))
-            low = " LOW" if self.sensor.rate_low else ""
-            parts.append(f"chest {self.sensor.rate_hz:4.1f} Hz{low}, {faults} bad lines")
-        else:
-            parts.append("chest: no status yet")
-        parts.append(f"touch truth: {self.truth}")
+    def line(self, elapsed: float, story: Story | None) -> str:
+        parts = [f"{elapsed:5.0f} s"]
+        if story is not None:
+            parts.append(f"visitor: {story.stage.value}")
         if self.behavior is not None:
-            parts.append(f"behavior: {self.behavior.state} ({self.behavior.reason})")
-        alive = sorted(name for name, st in self.services.items() if st.state == "running")
-        parts.append(f"running: {', '.join(alive) or '-'}")
+            parts.append(f"robot: {self.behavior.state}")
+        if self.sensor is not None:
+            low = " LOW" if self.sensor.rate_low else ""
+            parts.append(f"chest {self.sensor.rate_hz:4.1f} Hz{low}")
+        else:
+            parts.append("chest: -")
+        parts.append(f"felt: {self.gesture}")
+        running = sorted(n for n, s in self.services.items() if s.state == "running")
+        parts.append(f"up: {','.join(running) or '-'}")
         return " | ".join(parts)
 
 
-def touch_source(rng: np.random.Generator, truth: list[Sample]) -> Iterator[tuple[float, int]]:
-    """The touch model's endless session, noting each sample for the truth publisher."""
-    for sample in endless_session(rng):
-        truth[:] = [sample]
-        yield sample.pressure_pa, sample.mic
+def ensure_model(path: Path) -> None:
+    """Train a gesture model on a simulated corpus when there is none yet (about a minute)."""
+    if path.exists():
+        return
+    from services.perception.dataset import find_hug
+    from services.perception.recordings import read_recordings
+    from services.perception.train_cli import fit_and_save
+    from services.perception.training import PAPER_CHOICE, Config, FeatureCache
+    from sim.touch.corpus import write_corpus
+
+    print(
+        f"no gesture model at {path}: training one on a simulated corpus (16 users x 16 "
+        "hugs, the paper's W=50 O=37 T=0.75); this happens once",
+        flush=True,
+    )
+    started = time.monotonic()
+    with tempfile.TemporaryDirectory() as tmp:
+        corpus = write_corpus(Path(tmp) / "corpus", users=16, hugs=16, seed=0)
+        recs = list(read_recordings(corpus).recordings)
+        cache = FeatureCache(recs, [find_hug(r) for r in recs])
+        fit_and_save(
+            cache,
+            Config(*PAPER_CHOICE),
+            trees=60,
+            seed=0,
+            path=path,
+            data_sha="simulated corpus, seed 0",
+            protocol="all segments",
+            notes="trained by huggiebot sim",
+        )
+    print(f"model ready in {time.monotonic() - started:.0f} s → {path}", flush=True)
+
+
+class World:
+    """Runs the story in the launcher: the chest board's signal, the camera, the torso."""
+
+    def __init__(self, service: Service, story: Story, link: Path) -> None:
+        self.service = service
+        self.story = story
+        self.lock = threading.Lock()
+        self.started = time.monotonic()
+        self.board = FakeChestBoard(self._touch(), link)
+        self.camera = CameraSim(
+            Scenario("nobody", (), float("inf")),
+            CAMERA_HZ,
+            noise=NoiseModel(),
+            seed=story.seed,
+            start_time=time.time(),
+        )
+        self._shown: tuple[int, int] = (-1, -1)
+        self._logged = 0
+        keys = service.keys
+        self.frames = service.publisher(keys.camera_depth, DepthFrame)
+        self.person = service.publisher(keys.sim_person, SimPerson)
+        service.subscribe(keys.behavior_say, Speech, self.on_speech)
+        service.subscribe(keys.arms_event, ArmEvent, self.on_arm_event)
+        service.every(0.1, self.tick)
+        service.thread(self.film, name="camera")
+
+    def now(self) -> float:
+        return time.monotonic() - self.started
+
+    def _touch(self) -> Iterator[tuple[float, int]]:
+        rng = np.random.default_rng(self.story.seed)
+        while True:
+            with self.lock:
+                felt = self.story.touch_sample(self.now())
+            noise = float(rng.normal(0.0, 3.2))
+            if felt is None:
+                yield RESTING_PA + noise, int(rng.integers(3, 9))
+            else:
+                yield RESTING_PA + felt[0] + noise, felt[1]
+
+    def on_speech(self, msg: Speech, _key: str) -> None:
+        with self.lock:
+            self.story.heard(self.now(), msg.text)
+
+    def on_arm_event(self, msg: ArmEvent, _key: str) -> None:
+        with self.lock:
+            self.story.arm_event(self.now(), msg.kind)
+
+    def tick(self) -> None:
+        with self.lock:
+            self.story.advance(self.now())
+            for line in self.story.log[self._logged :]:
+                log.info("world: %s", line.strip())
+            self._logged = len(self.story.log)
+            guest = self.story.guest
+            present = self.story.torso_present and guest is not None
+            height = guest.body.height_m if guest else 1.7
+            girth = guest.girth_m if guest else 1.0
+            path_version = (
+                guest.number if guest else -1,
+                len(guest.visitor.waypoints) if guest else 0,
+            )
+            if path_version != self._shown:
+                self._shown = path_version
+                self.camera.scenario = (
+                    guest.visitor.scenario() if guest else Scenario("nobody", (), float("inf"))
+                )
+        self.person.put(
+            SimPerson(
+                seq=self.person.next_seq(),
+                t=time.time(),
+                present=present,
+                girth_m=girth,
+                height_m=float(np.clip(height, 1.0, 2.3)),
+                gap_m=0.0,
+                lean_n=0.0,
+            )
+        )
+
+    def film(self, stop: threading.Event) -> None:
+        period = 1.0 / CAMERA_HZ
+        next_t = time.monotonic()
+        while not stop.is_set():
+            next_t += period
+            with self.lock:
+                t = self.now()
+            frame = self.camera.frame(t, seq=self.frames.next_seq())
+            self.frames.put(frame)
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            else:
+                next_t = time.monotonic()
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
     settings = ServiceSettings.load(source)
     logs.setup("sim", settings.log)
+    ensure_model(args.model)
     workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
-    world = Service("sim", settings)
-    keys = world.keys
-    latest: list[Sample] = []
-    board = FakeChestBoard(
-        touch_source(np.random.default_rng(args.seed), latest), workdir / "huggiechest"
-    )
-    truth_pub = world.publisher(keys.sim_truth, SimTruth)
+    service = Service("sim", settings)
+    story = Story(seed=args.seed)
+    world = World(service, story, workdir / "huggiechest")
     dash = Dashboard()
-    world.subscribe(keys.chest_status, SensorStatus, lambda m, _k: setattr(dash, "sensor", m))
-    world.subscribe(keys.behavior_state, BehaviorState, lambda m, _k: setattr(dash, "behavior", m))
-    world.subscribe(
+    keys = service.keys
+    service.subscribe(keys.chest_status, SensorStatus, lambda m, _k: setattr(dash, "sensor", m))
+    service.subscribe(
+        keys.behavior_state, BehaviorState, lambda m, _k: setattr(dash, "behavior", m)
+    )
+    service.subscribe(
+        keys.perception_gesture, GestureEstimate, lambda m, _k: setattr(dash, "gesture", m.label)
+    )
+    service.subscribe(
         keys.status("*"), ServiceStatus, lambda m, _k: dash.services.__setitem__(m.service, m)
     )
 
     env = {**os.environ, **_bus_env(settings)}
     cli = [sys.executable, "-m", "common.cli"]
-    children = [
-        Child("sensor", [*cli, "sensor", "--port", str(board.link)], env, workdir / "sensor.log")
+    wanted = [
+        ("sensor", ["sensor", "--port", str(world.board.link)]),
+        ("perception", ["perception", "--model", str(args.model)]),
     ]
-    if not args.no_behavior and "behavior" in COMMANDS:
-        children.append(Child("behavior", [*cli, "behavior"], env, workdir / "behavior.log"))
-
-    def publish_truth() -> None:
-        if latest:
-            s = latest[0]
-            dash.truth = f"{s.label.name.lower()}{' (contact)' if s.contact else ''}"
-            truth_pub.put(
-                SimTruth(
-                    seq=truth_pub.next_seq(),
-                    t=time.time(),
-                    label=s.label.name.lower(),
-                    fields={"contact": s.contact, "pressure_pa": s.pressure_pa, "mic": s.mic},
-                )
-            )
-
+    if not args.only_chest:
+        wanted += [
+            ("vision", ["vision", "bus"]),
+            ("arms-sim", ["arms-sim"]),
+            ("arms", ["arms"]),
+            ("behavior", ["behavior"]),
+        ]
+    children = [Child(name, [*cli, *argv], env, workdir / f"{name}.log") for name, argv in wanted]
     started = time.monotonic()
 
     def supervise() -> None:
@@ -156,39 +296,43 @@ def run(args: argparse.Namespace, source: Source) -> int:
                 child.restarts += 1
                 child.next_start = now + min(5.0, 0.5 * 2**child.restarts)
                 log.warning(
-                    "%s exited with code %s; restarting (see %s)", child.name, code, child.log_path
+                    "%s exited with code %s; restarting (log: %s)", child.name, code, child.log_path
                 )
             if child.next_start and now >= child.next_start:
                 child.next_start = 0.0
                 child.start()
         if args.duration and now - started >= args.duration:
-            world.stop()
+            service.stop()
 
     def start_world() -> None:
-        board.start()
+        world.board.start()
         for child in children:
             child.start()
         log.info(
-            "simulation up: fake chest board on %s; services: %s; logs in %s",
-            board.link,
+            "simulation up: %s; chest board on %s; logs in %s",
             ", ".join(c.name for c in children),
+            world.board.link,
             workdir,
         )
-        log.info("not built yet, so not running: %s", ", ".join(NOT_YET_BUILT))
 
-    world.on_start(start_world)
-    world.every(1.0 / 45.0, publish_truth)
-    world.every(0.2, supervise)
-    world.every(
-        args.summary_every, lambda: print(dash.line(time.monotonic() - started), flush=True)
-    )
+    def summary() -> None:
+        print(dash.line(time.monotonic() - started, None if args.only_chest else story), flush=True)
+
+    service.on_start(start_world)
+    service.every(0.2, supervise)
+    service.every(args.summary_every, summary)
     try:
-        return world.run()
+        return service.run()
     finally:
         for child in reversed(children):
             child.stop()
-        board.stop()
-        log.info("simulation stopped; logs kept in %s", workdir)
+        world.board.stop()
+        log.info(
+            "simulation stopped after %d visitor(s) and %d hug(s); logs kept in %s",
+            story.visitors,
+            story.hugs,
+            workdir,
+        )
 
 
 def _bus_env(settings: ServiceSettings) -> dict[str, str]:
@@ -202,3 +346,6 @@ def _bus_env(settings: ServiceSettings) -> dict[str, str]:
     if bus.connect is not None:
         env["HUGGIEBOT_CONNECT"] = ",".join(bus.connect)
     return env
+
+
+__all__ = ["Stage", "run"]

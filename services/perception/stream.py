@@ -6,7 +6,8 @@ touches the chamber (weather and temperature move it slowly), and both edges nee
 pressure to stay past their threshold for a few samples (hysteresis), so sensor noise and a
 breath do not toggle contact. After contact the first 150 samples give the baseline (their
 median, as in the paper); from then on the latest W samples, baseline-subtracted, are handed
-out every ``step`` samples for classification. Sequence gaps are marked on the windows that
+out every ``step`` samples for classification, the first at once (the baseline samples are
+the first window), so the robot hears from perception as soon as the baseline is taken. Sequence gaps are marked on the windows that
 contain them, never silently bridged; a long gap restarts the window.
 """
 
@@ -100,9 +101,16 @@ class ChestStream:
         if self.baseline is None:
             self.baseline_buf.append((pressure_pa, mic))
             if len(self.baseline_buf) >= s.baseline_samples:
-                p, m = np.median(np.asarray(self.baseline_buf), axis=0)
+                buf = np.asarray(self.baseline_buf)
+                p, m = np.median(buf, axis=0)
                 self.baseline = (float(p), float(m))
                 out.append(Contact(True, t, self.baseline[0], self.baseline[1]))
+                # the latest W samples are already here: classify at once, not W samples later
+                for bp, bm in buf[-s.window :]:
+                    self.window.append((bp - p, bm - m, False))
+                if len(self.window) == s.window:
+                    arr = np.asarray(self.window, dtype=np.float64)
+                    out.append(Window(t, seq, arr[:, :2], gap))
             return out
         if gap and self.missing > s.max_gap:
             self.window.clear()

@@ -1,8 +1,9 @@
-"""`huggiebot sim`: the simulated robot comes up, runs, and stops cleanly on its own."""
+"""`huggiebot sim`: the whole simulated robot hugs a simulated visitor, then stops cleanly."""
 
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -11,12 +12,18 @@ from tests.helpers.procs import Procs
 pytestmark = pytest.mark.integration
 
 
-def test_sim_runs_the_chest_pipeline_and_stops_cleanly(procs: Procs) -> None:
-    sim = procs.huggiebot("sim", "--duration", "7", "--summary-every", "1", name="sim")
-    assert sim.wait(timeout=40) == 0
-    lines = [line for line in sim.lines() if "chest" in line]
-    rates = [float(m.group(1)) for line in lines if (m := re.search(r"chest ([\d.]+) Hz", line))]
-    assert rates and 40 <= rates[-1] <= 50, sim.stdout()
-    assert "simulation stopped" in sim.stderr()
-    assert "not built yet" in sim.stderr()
-    assert "Traceback" not in sim.stderr()
+def test_the_simulated_robot_hugs_a_visitor_and_stops_cleanly(procs: Procs, tmp_path: Path) -> None:
+    model = tmp_path / "gesture.onnx"
+    sim = procs.huggiebot(
+        "sim", "--duration", "40", "--summary-every", "1", "--model", str(model), name="sim"
+    )
+    assert sim.wait(timeout=150) == 0, sim.stderr()[-3000:]
+    err = sim.stderr()
+    assert model.exists()
+    assert "world:" in err and "hugging: the arms closed" in err, err[-3000:]
+    done = re.search(r"simulation stopped after (\d+) visitor\(s\) and (\d+) hug\(s\)", err)
+    assert done and int(done.group(2)) >= 1
+    rates = [float(m.group(1)) for m in re.finditer(r"chest ([\d.]+) Hz", sim.stdout())]
+    assert rates and 40 <= rates[-1] <= 50
+    assert "robot: closing" in sim.stdout() or "robot: embraced" in sim.stdout()
+    assert "Traceback" not in err

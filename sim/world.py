@@ -1,0 +1,161 @@
+"""The simulated world's story: people come, are invited, hug the robot and leave.
+
+``Story`` is pure: it takes time and what the robot does (its speech, its arm events) and
+says what the world does (where the visitor walks, whether their torso stands in the arms,
+which touch the chest feels). The launcher runs it and turns its decisions into a camera
+scenario, SimPerson messages for the arm simulator, and the chest board's signal.
+
+One visitor at a time: they walk in from the side and stop about 2.5 m away (as in the
+paper's studies); when the robot asks for a hug they walk up after a human reaction time;
+standing at the robot, they wait for the arms to close, then hug (a natural hug from the
+touch model: a baseline hold, a few gestures, hands off), and leave once the arms open.
+A visitor nobody invites, or whose hug never closes, gives up and leaves.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.camera.body import Body
+from sim.camera.visitor import Visitor
+from sim.touch.model import HugTrace, simulate_hug
+from sim.touch.person import Person, sample_person
+from sim.touch.script import natural_hug_script
+
+INVITE_STOP_M = 2.5
+AT_ROBOT_M = 0.45  # the camera-to-torso distance when the torso touches the chest
+GIVE_UP_INVITE_S = 40.0
+GIVE_UP_CLOSE_S = 20.0
+BETWEEN_VISITORS_S = (4.0, 10.0)
+
+
+class Stage(enum.StrEnum):
+    AWAY = "away"
+    ARRIVING = "arriving"
+    WAITING = "waiting for an invitation"
+    APPROACHING = "walking up"
+    AT_ROBOT = "waiting for the arms"
+    HUGGING = "hugging"
+    LEAVING = "leaving"
+
+
+@dataclass
+class Guest:
+    """One visitor: how they look to the camera, feel to the arms and touch the chest."""
+
+    number: int
+    body: Body
+    girth_m: float
+    toucher: Person
+    visitor: Visitor
+    hug: HugTrace | None = None
+    hug_started: float = 0.0
+
+
+@dataclass
+class Story:
+    seed: int = 0
+    stage: Stage = Stage.AWAY
+    since: float = 0.0
+    next_visit: float = 2.0
+    guest: Guest | None = None
+    visitors: int = 0
+    hugs: int = 0
+    invited: bool = False
+    log: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng([self.seed, 7])
+
+    # inputs ------------------------------------------------------------------------------
+    def heard(self, t: float, text: str) -> None:
+        """The robot spoke; an invitation heard while still walking in counts once stopped."""
+        if self.stage in (Stage.ARRIVING, Stage.WAITING) and "hug" in text.lower():
+            self.invited = True
+            self.log.append(f"{t:7.1f} s  heard {text!r}")
+            if self.stage is Stage.WAITING:
+                self._approach(t)
+
+    def _approach(self, t: float) -> None:
+        assert self.guest is not None
+        reaction = float(self.rng.uniform(0.5, 1.5))
+        speed = float(self.rng.uniform(0.8, 1.1))
+        self.guest.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
+        self._to(t, Stage.APPROACHING, f"accepts the invitation after {reaction:.1f} s")
+
+    def arm_event(self, t: float, kind: str) -> None:
+        if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
+            g = self.guest
+            g.hug = simulate_hug(g.toucher, natural_hug_script(g.toucher, self.rng), self.rng)
+            g.hug_started = t
+            self.hugs += 1
+            self._to(t, Stage.HUGGING, "the arms closed")
+        elif kind in ("released", "at_rest") and self.stage is Stage.HUGGING:
+            self._leave(t, f"the arms opened ({kind})")
+
+    # time --------------------------------------------------------------------------------
+    def advance(self, t: float) -> None:
+        g = self.guest
+        if self.stage is Stage.AWAY and t >= self.next_visit:
+            self._new_guest(t)
+        elif self.stage is Stage.ARRIVING and g and g.visitor.position(t)[0] >= -0.01:
+            self._to(t, Stage.WAITING, "stopped in front of the robot")
+            if self.invited:
+                self._approach(t)
+        elif self.stage is Stage.WAITING and t - self.since > GIVE_UP_INVITE_S:
+            self._leave(t, "nobody invited them")
+        elif (
+            self.stage is Stage.APPROACHING and g and g.visitor.position(t)[1] <= AT_ROBOT_M + 0.01
+        ):
+            self._to(t, Stage.AT_ROBOT, "standing at the robot")
+        elif self.stage is Stage.AT_ROBOT and t - self.since > GIVE_UP_CLOSE_S:
+            self._leave(t, "the arms never closed")
+        elif self.stage is Stage.HUGGING and g and g.hug is not None:
+            if t - g.hug_started > float(g.hug.t[-1]) + GIVE_UP_CLOSE_S:
+                self._leave(t, "the arms did not open after the hands left")
+        elif self.stage is Stage.LEAVING and g and abs(g.visitor.position(t)[0]) >= 4.4:
+            self.guest = None
+            self.next_visit = t + float(self.rng.uniform(*BETWEEN_VISITORS_S))
+            self._to(t, Stage.AWAY, "gone")
+
+    # outputs -----------------------------------------------------------------------------
+    @property
+    def torso_present(self) -> bool:
+        return self.stage in (Stage.AT_ROBOT, Stage.HUGGING)
+
+    def touch_sample(self, t: float) -> tuple[float, int] | None:
+        """The hug's (pressure rise, mic) at ``t``; None for an untouched chamber."""
+        g = self.guest
+        if self.stage is not Stage.HUGGING or g is None or g.hug is None:
+            return None
+        i = int((t - g.hug_started) * 45.0)
+        if i >= len(g.hug.t):
+            return None
+        rise = float(g.hug.pressure_pa[i] - g.hug.pressure_pa[0])
+        return rise, int(g.hug.mic[i])
+
+    # helpers -----------------------------------------------------------------------------
+    def _new_guest(self, t: float) -> None:
+        self.visitors += 1
+        self.invited = False
+        height = float(np.clip(self.rng.normal(1.69, 0.10), 1.45, 1.95))
+        body = Body(height, build=float(self.rng.uniform(0.85, 1.2)))
+        toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
+        visitor = Visitor(body)
+        visitor.arrive(t, z=INVITE_STOP_M, speed_mps=1.0)
+        girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
+        self.guest = Guest(self.visitors, body, girth, toucher, visitor)
+        self._to(t, Stage.ARRIVING, f"visitor {self.visitors}, {height:.2f} m tall, walks in")
+
+    def _leave(self, t: float, why: str) -> None:
+        if self.guest is not None:
+            self.guest.visitor.leave(t + 0.5)
+        self._to(t, Stage.LEAVING, why)
+
+    def _to(self, t: float, stage: Stage, why: str) -> None:
+        self.stage = stage
+        self.since = t
+        self.log.append(f"{t:7.1f} s  {stage.value}: {why}")
