@@ -7,8 +7,9 @@ pressure to stay past their threshold for a few samples (hysteresis), so sensor 
 breath do not toggle contact. After contact the first 150 samples give the baseline (their
 median, as in the paper); from then on the latest W samples, baseline-subtracted, are handed
 out every ``step`` samples for classification, the first at once (the baseline samples are
-the first window), so the robot hears from perception as soon as the baseline is taken. Sequence gaps are marked on the windows that
-contain them, never silently bridged; a long gap restarts the window.
+the first window), so the robot hears from perception as soon as the baseline is taken.
+Sequence gaps are marked on the windows that contain them, never silently bridged; a long gap
+restarts the window.
 """
 
 from __future__ import annotations
