@@ -96,6 +96,16 @@ def line_to_bus(seconds: float) -> tuple[list[float], int, ServiceStatus | None]
     return delays, len(sent), last
 
 
+def corpus_seconds() -> float:
+    """The 32 x 16 corpus generated in memory and written to disk, on one core."""
+    from sim.touch.corpus import write_corpus
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        write_corpus(Path(tmp) / "corpus", users=32, hugs=16, seed=0)
+        return time.perf_counter() - start
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -104,6 +114,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"machine: {machine()}")
     print(f"line parser: {parser_rate(50_000):,.0f} lines/s on one core (target >= 200,000)")
+    print(f"32 x 16 corpus generated and written: {corpus_seconds():.1f} s (target <= 30 s)")
     delays, sent, status = line_to_bus(5.0 if args.quick else 30.0)
     if status is not None:
         d = status.detail

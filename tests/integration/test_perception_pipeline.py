@@ -25,7 +25,7 @@ from sim.touch.model import simulate_hug
 from sim.touch.person import sample_person
 from sim.touch.script import instructed_hug_script
 from tests.helpers.bus_probe import Probe
-from tests.helpers.procs import Procs, wait_until
+from tests.helpers.procs import Procs
 
 pytestmark = pytest.mark.integration
 KEYS = Keys("huggie")
@@ -77,8 +77,10 @@ def scripted_hugs(actions: list[Action], seed: int) -> tuple[list[Recording], li
     return recs, traces
 
 
-def board_source(traces: list[np.ndarray], go: threading.Event) -> Iterator[tuple[float, int]]:
-    """Nobody touches the chamber until ``go``; then the hugs, two seconds apart."""
+def board_source(
+    traces: list[np.ndarray], go: threading.Event, done: threading.Event
+) -> Iterator[tuple[float, int]]:
+    """Nobody touches the chamber until ``go``; then the hugs, two seconds apart; ``done``."""
     rest = float(traces[0][0, 0])
     while not go.is_set():
         yield rest, 3
@@ -89,8 +91,28 @@ def board_source(traces: list[np.ndarray], go: threading.Event) -> Iterator[tupl
             yield float(p), int(m)
         for _ in range(2 * 45):
             yield float(trace[-1, 0]), 3
+    done.set()
     while True:
         yield rest, 3
+
+
+def contact_spans(events: list[ContactEvent], regrip_s: float = 1.0) -> list[tuple[float, float]]:
+    """Hugs from contact events; hands off for less than ``regrip_s`` is a re-grip, not an end."""
+    spans: list[tuple[float, float]] = []
+    start: float | None = None
+    for c in events:
+        if c.on and c.baseline_pa is None and start is None:
+            start = c.t
+        elif not c.on and start is not None:
+            spans.append((start, c.t))
+            start = None
+    merged: list[tuple[float, float]] = []
+    for span in spans:
+        if merged and span[0] - merged[-1][1] < regrip_s:
+            merged[-1] = (merged[-1][0], span[1])
+        else:
+            merged.append(span)
+    return merged
 
 
 def test_scripted_hugs_are_classified_live_as_offline(
@@ -100,8 +122,10 @@ def test_scripted_hugs_are_classified_live_as_offline(
     recs, traces = scripted_hugs(actions, seed=2024)
     clf = load_classifier(str(model))
     offline = [[d.label for d in detect(r, clf)] for r in recs]
-    go = threading.Event()
-    board = FakeChestBoard(board_source(traces, go), tmp_path / "chest", rate_hz=45.0 * SPEEDUP)
+    go, done = threading.Event(), threading.Event()
+    board = FakeChestBoard(
+        board_source(traces, go, done), tmp_path / "chest", rate_hz=45.0 * SPEEDUP
+    )
     with (
         board,
         Probe(bus_port, KEYS.perception_gesture, GestureEstimate) as gestures,
@@ -114,20 +138,16 @@ def test_scripted_hugs_are_classified_live_as_offline(
         time.sleep(1.0)  # perception learns the resting pressure
         go.set()
         total = sum(len(t) for t in traces) + 45 * 6
-        wait_until(
-            lambda: len([c for c in contacts.snapshot() if not c.on]) >= len(actions),
-            timeout=total / (45 * SPEEDUP) + 20,
-        )
-        time.sleep(0.5)
+        assert done.wait(timeout=total / (45 * SPEEDUP) + 20)
+        time.sleep(1.5)  # the last samples reach perception and its answers reach us
         got, events = gestures.snapshot(), contacts.snapshot()
-    offs = [c.t for c in events if not c.on]
-    ons = [c.t for c in events if c.on and c.baseline_pa is None]
-    assert len(ons) == len(offs) == len(actions)
+    hugs = contact_spans(events)
+    assert len(hugs) == len(actions), hugs
     for i, action in enumerate(actions):
-        live = [g.label for g in got if ons[i] <= g.t <= offs[i]]
+        live = [g.label for g in got if hugs[i][0] <= g.t <= hugs[i][1]]
         assert live, f"no gesture estimates during hug {i}"
         accuracy = sum(label in (action.value, "hold") for label in live) / len(live)
         assert accuracy >= MIN_ACCURACY, (action, accuracy, live)
         same = sum(a == b for a, b in zip(live, offline[i], strict=False))
-        assert same / max(len(live), len(offline[i])) >= 0.9, (live, offline[i])
+        assert same / max(len(live), len(offline[i])) >= 0.9, (i, hugs, live, offline[i])
     assert not any(g.gap for g in got)
