@@ -50,6 +50,9 @@ def publisher(mode: str, port: int, rate: float, count: int) -> None:
     for seq in range(1, count + 1):
         if period:
             target = start + seq * period
+            coarse = target - time.perf_counter() - 0.002
+            if coarse > 0:
+                time.sleep(coarse)  # sleep most of the way, spin the last 2 ms for precision
             while time.perf_counter() < target:
                 pass
         pub.put(ChestSample(seq=seq, t=time.time(), pressure_pa=101_325.0, mic=seq % 1024).encode())

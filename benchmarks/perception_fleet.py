@@ -84,13 +84,15 @@ def fleet(model: Path, robots: int, seconds: float) -> None:
     finally:
         perception.terminate()
         perception.wait(timeout=10)
-    contact_samples = (seconds - 1.0) * RATE - 3 - 150
-    expected = robots * max(0.0, (contact_samples - 50) / 10 + 1)
+    # per robot: contact after 1 s (+3 samples of hysteresis), the baseline's 150 samples,
+    # then one estimate at once and one every 10 samples
+    after_baseline = (seconds - 1.0) * RATE - 3 - 150
+    expected = robots * (1 + max(0, int(after_baseline)) // 10)
     latency = [g.latency_ms for g in got]
     dropped = last.dropped_overflow if last else -1
     print(
         f"fleet of {robots} robots at 45 Hz ({robots * 45:,} samples/s): "
-        f"{len(got)}/{expected:.0f} expected gesture estimates, inbox overflow {dropped}, "
+        f"{len(got)}/{expected} expected gesture estimates, inbox overflow {dropped}, "
         f"in-process latency p50 {pct(latency, 50):.1f} ms p99 {pct(latency, 99):.1f} ms"
     )
 

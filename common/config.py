@@ -135,6 +135,12 @@ class Source:
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     overrides_are_text: bool = False  # command-line options arrive as text, like the env
 
+    def with_section(self, section: str, values: Mapping[str, Any]) -> Source:
+        """These layers plus a service's own command-line options (text, like the env)."""
+        return dataclasses.replace(
+            self, overrides={**self.overrides, section: values}, overrides_are_text=True
+        )
+
     def file_data(self) -> dict[str, Any]:
         path = self.file
         if path is None and self.env.get(ENV_PREFIX + "CONFIG"):

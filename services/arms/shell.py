@@ -160,12 +160,7 @@ class ArmsShell:
 
 def run(args: argparse.Namespace, source: Source) -> int:
     overrides = {k: getattr(args, k) for k in ("rate_hz", "watchdog_s") if getattr(args, k, None)}
-    source = Source(
-        file=source.file,
-        env=source.env,
-        overrides={**source.overrides, "arms": overrides},
-        overrides_are_text=True,
-    )
+    source = source.with_section("arms", overrides)
     settings = ServiceSettings.load(source)
     arms_settings = check(load(ArmsSettings, "arms", source))
     logs.setup("arms", settings.log)

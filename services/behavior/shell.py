@@ -402,12 +402,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _source(args: argparse.Namespace, source: Source) -> Source:
     names = [name for name, _ in (*_OPTIONS.values(), *_FLAGS.values())]
     overrides = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
-    return Source(
-        file=source.file,
-        env=source.env,
-        overrides={**source.overrides, "behavior": overrides},
-        overrides_are_text=True,
-    )
+    return source.with_section("behavior", overrides)
 
 
 def run(args: argparse.Namespace, source: Source) -> int:

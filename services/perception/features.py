@@ -73,7 +73,9 @@ def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
     centred = x - mean[..., None]
     var = (centred * centred).sum(axis=-1) / length
     std = np.sqrt(var)
-    q25, median, q75 = (_quantile(srt, q) for q in (0.25, 0.5, 0.75))
+    lo, hi, frac = _quartile_plan(length)
+    q = srt[..., lo] * (1.0 - frac) + srt[..., hi] * frac  # 25th, 50th, 75th percentiles
+    q25, median, q75 = q[..., 0], q[..., 1], q[..., 2]
     mid = x[..., 1:-1]
     is_peak = (
         (mid > x[..., :-2]) & (mid >= x[..., 2:]) & (mid > (mean + PEAK_SIGMA * std)[..., None])
@@ -96,14 +98,12 @@ def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
     )
 
 
-def _quantile(srt: FloatArray, q: float) -> FloatArray:
-    last = srt.shape[-1] - 1
-    pos = q * last
-    lo = int(pos)
-    frac = pos - lo
-    hi = min(lo + 1, last)
-    out: FloatArray = srt[..., lo] * (1.0 - frac) + srt[..., hi] * frac
-    return out
+@functools.cache
+def _quartile_plan(length: int) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """Where the quartiles fall in a sorted series of ``length``: numpy's linear rule."""
+    pos = np.array([0.25, 0.5, 0.75]) * (length - 1)
+    lo = np.floor(pos).astype(np.intp)
+    return lo, np.minimum(lo + 1, length - 1), pos - lo
 
 
 def _gradient(x: FloatArray, rate_hz: float) -> FloatArray:

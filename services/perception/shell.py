@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from common import logs
 from common.config import Source, load, setting
@@ -146,7 +146,7 @@ class PerceptionShell:
 
 def run(args: argparse.Namespace, source: Source) -> int:
     overrides = {k: getattr(args, k) for k in ("model", "all_robots") if getattr(args, k, None)}
-    source = replace(source, overrides={**source.overrides, "perception": overrides})
+    source = source.with_section("perception", overrides)
     settings = ServiceSettings.load(source)
     perception = load(PerceptionSettings, "perception", source)
     logs.setup("perception", settings.log)

@@ -135,12 +135,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
     overrides = {
         k: getattr(args, k) for k in ("port", "baud", "min_rate_hz") if getattr(args, k, None)
     }
-    source = Source(
-        file=source.file,
-        env=source.env,
-        overrides={**source.overrides, "sensor": overrides},
-        overrides_are_text=True,
-    )
+    source = source.with_section("sensor", overrides)
     settings = ServiceSettings.load(source)
     sensor_settings = load(SensorSettings, "sensor", source)
     logs.setup("sensor", settings.log)

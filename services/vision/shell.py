@@ -200,12 +200,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         overrides["source"] = args.source
     if args.file is not None:
         overrides["bag_file"] = str(args.file)
-    source = Source(
-        file=source.file,
-        env=source.env,
-        overrides={**source.overrides, "vision": overrides},
-        overrides_are_text=True,
-    )
+    source = source.with_section("vision", overrides)
     settings = ServiceSettings.load(source)
     vision = load(VisionSettings, "vision", source)
     logs.setup("vision", settings.log)

@@ -23,6 +23,7 @@ class Probe(Generic[M]):
         self.key = key
         self.msg_type = msg_type
         self.got: list[M] = []
+        self.keys: list[str] = []  # the concrete key of each message in ``got``
         self.invalid = 0
         self._lock = threading.Lock()
         self._session = open_session(BusSettings(port=port))
@@ -37,10 +38,15 @@ class Probe(Generic[M]):
             return
         with self._lock:
             self.got.append(msg)
+            self.keys.append(str(sample.key_expr))
 
     def snapshot(self) -> list[M]:
         with self._lock:
             return list(self.got)
+
+    def keyed(self) -> list[tuple[str, M]]:
+        with self._lock:
+            return list(zip(self.keys, self.got, strict=True))
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -1,0 +1,109 @@
+"""`huggiebot train`, `train --base --add` and `evaluate` as a user runs them, on small corpora."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from services.perception.classify import load_classifier
+from sim.touch.corpus import write_corpus
+
+pytestmark = pytest.mark.integration
+CLI = [sys.executable, "-m", "common.cli"]
+
+
+def huggiebot(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*CLI, *args], capture_output=True, text=True, timeout=timeout, check=False
+    )
+
+
+@pytest.fixture(scope="module")
+def corpora(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("corpora")
+    base = write_corpus(root / "base", users=6, hugs=8, seed=3)
+    new = write_corpus(root / "new", users=2, hugs=4, seed=4)
+    return base, new
+
+
+def test_train_writes_the_report_and_a_loadable_model(
+    corpora: tuple[Path, Path], tmp_path: Path
+) -> None:
+    base, _ = corpora
+    model = tmp_path / "m.onnx"
+    out = huggiebot(
+        "train",
+        str(base),
+        "--quick",
+        "--trees",
+        "15",
+        "--grid-trees",
+        "15",
+        "--out",
+        str(tmp_path / "run"),
+        "--model",
+        str(model),
+    )
+    assert out.returncode == 0, out.stderr
+    assert "paper protocol (random split of segments): test accuracy" in out.stdout
+    assert "user-independent protocol (split by person): test accuracy" in out.stdout
+    assert "88 %" in out.stdout
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert {p["name"] for p in report["protocols"]} == {"paper", "users"}
+    for name in ("report.md", "confusion_paper.png", "confusion_users.png", "per_user.png"):
+        assert (tmp_path / "run" / name).stat().st_size > 0
+    meta = load_classifier(str(model)).model.meta
+    assert (meta.window, meta.overlap, meta.threshold) == (50, 37, 0.75)
+    assert meta.training_data_sha256 == report["training_data_sha256"]
+
+
+def test_transfer_and_evaluate(corpora: tuple[Path, Path], tmp_path: Path) -> None:
+    base, new = corpora
+    model = tmp_path / "t.onnx"
+    out = huggiebot(
+        "train",
+        "--base",
+        str(base),
+        "--add",
+        str(new),
+        "--base-users",
+        "3",
+        "--trees",
+        "15",
+        "--out",
+        str(tmp_path / "tr"),
+        "--model",
+        str(model),
+    )
+    assert out.returncode == 0, out.stderr
+    summary = json.loads((tmp_path / "tr" / "transfer.json").read_text())
+    # 80 % of 3 users' 8 hugs (round(6.4) = 6 each) plus all 8 new-torso hugs
+    assert summary["train_recordings"] == 3 * 6 + 8
+    assert summary["held_out"] == 3 * 2
+    ev = huggiebot("evaluate", str(new), "--model", str(model), "--out", str(tmp_path / "ev"))
+    assert ev.returncode == 0, ev.stderr
+    assert "the paper: 85.9 %" in ev.stdout
+    assert (tmp_path / "ev" / "per_user.png").exists()
+
+
+def test_a_pickled_model_is_refused_by_every_command(
+    tmp_path: Path, corpora: tuple[Path, Path]
+) -> None:
+    evil = tmp_path / "evil.onnx"
+    evil.write_bytes(pickle.dumps(["not", "a", "model"]))
+    ev = huggiebot("evaluate", str(corpora[1]), "--model", str(evil), "--out", str(tmp_path))
+    assert ev.returncode == 2 and "pickle" in ev.stderr and "Traceback" not in ev.stderr
+    per = huggiebot("perception", "--model", str(evil), "--bus-port", "1")
+    assert per.returncode == 2 and "pickle" in per.stderr and "Traceback" not in per.stderr
+
+
+def test_bad_inputs_are_named(tmp_path: Path) -> None:
+    out = huggiebot("train", str(tmp_path / "nowhere"))
+    assert out.returncode == 2 and "no manifest.json" in out.stderr
+    out = huggiebot("train", "--base", str(tmp_path))
+    assert out.returncode == 2 and "--base and --add go together" in out.stderr
