@@ -26,6 +26,7 @@ live classifier fast. The paper does not list the other 20; ours, and why:
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -61,17 +62,18 @@ FloatArray = NDArray[np.float64]
 _EPS = 1e-12
 
 
-def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
+def _ten_stats(x: FloatArray, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The paper's ten statistics along the last axis of ``x`` (..., L) → (..., 10).
 
-    One sort gives min, max and the quartiles (numpy's linear interpolation rule).
+    One sort gives min, max and the quartiles (numpy's linear interpolation rule). Also
+    returns each series' variance and mean square, which the added statistics reuse.
     """
     length = x.shape[-1]
     srt = np.sort(x, axis=-1)
     total = srt.sum(axis=-1)
     mean = total / length
-    centred = x - mean[..., None]
-    var = (centred * centred).sum(axis=-1) / length
+    mean_sq = (x * x).sum(axis=-1) / length
+    var = np.maximum(mean_sq - mean * mean, 0.0)
     std = np.sqrt(var)
     lo, hi, frac = _quartile_plan(length)
     q = srt[..., lo] * (1.0 - frac) + srt[..., hi] * frac  # 25th, 50th, 75th percentiles
@@ -81,7 +83,7 @@ def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
         (mid > x[..., :-2]) & (mid >= x[..., 2:]) & (mid > (mean + PEAK_SIGMA * std)[..., None])
     )
     auc = (total - 0.5 * (x[..., 0] + x[..., -1])) * dt
-    return np.stack(
+    stats = np.stack(
         [
             total,
             srt[..., 0],
@@ -96,6 +98,7 @@ def _ten_stats(x: FloatArray, dt: float) -> FloatArray:
         ],
         axis=-1,
     )
+    return stats, var, mean_sq
 
 
 @functools.cache
@@ -115,57 +118,70 @@ def _gradient(x: FloatArray, rate_hz: float) -> FloatArray:
     return g
 
 
-@functools.cache
-def _spectral_weights(length: int) -> FloatArray:
-    """Columns: the three bands, frequency (for the centroid), and all (for the total)."""
-    freqs = np.fft.rfftfreq(length, d=1.0 / RATE_HZ)
-    cols = [((freqs >= lo) & (freqs < hi)).astype(np.float64) for lo, hi in BANDS_HZ]
-    weights = np.stack([*cols, freqs, np.ones_like(freqs)], axis=1)
-    weights[0] = 0.0  # the mean (DC) carries no tempo
-    return weights
+@dataclass(frozen=True)
+class _Plan:
+    """Everything about a window length that is the same for every window: the linear maps."""
+
+    mean_slope: FloatArray  # (L, 2): x @ it = [mean, slope]
+    detrend: FloatArray  # (L, L): x @ it = x minus its least-squares line
+    dft: FloatArray  # (L, 2K): detrended @ it = real and imaginary parts, DC left out
+    spectral: FloatArray  # (2K, 5): power @ it = three bands, frequency-weighted, total
 
 
 @functools.cache
-def _time_axis(length: int) -> tuple[FloatArray, float]:
+def _plan(length: int) -> _Plan:
     tt = np.arange(length, dtype=np.float64) / RATE_HZ
     tc = tt - tt.mean()
-    return tc, float((tc * tc).sum())
+    ones = np.full(length, 1.0 / length)
+    mean_slope = np.stack([ones, tc / (tc * tc).sum()], axis=1)
+    detrend = np.eye(length) - np.full((length, length), 1.0 / length)
+    detrend -= np.outer(tc, tc) / (tc * tc).sum()
+    freqs = np.fft.rfftfreq(length, d=1.0 / RATE_HZ)[1:]  # the mean (DC) carries no tempo
+    angle = 2.0 * np.pi * np.outer(np.arange(length), np.arange(1, len(freqs) + 1)) / length
+    dft = np.concatenate([np.cos(angle), -np.sin(angle)], axis=1)
+    bands = [((freqs >= lo) & (freqs < hi)).astype(np.float64) for lo, hi in BANDS_HZ]
+    weights = np.stack([*bands, freqs, np.ones_like(freqs)], axis=1)
+    return _Plan(mean_slope, detrend, dft, np.concatenate([weights, weights], axis=0))
 
 
-def _extras(x: FloatArray) -> FloatArray:
-    """The nine added statistics of each signal: x (n, 2, W) → (n, 2, 9)."""
+def _extras(x: FloatArray, var: FloatArray, mean_sq: FloatArray) -> FloatArray:
+    """The nine added statistics of each signal: x (n, 2, W) → (n, 2, 9).
+
+    ``var`` and ``mean_sq`` (the variance and mean square of each signal) come from the
+    paper's statistics, already computed; detrending and the spectrum are matrix products.
+    """
     length = x.shape[-1]
-    centred = x - x.mean(axis=-1, keepdims=True)
+    plan = _plan(length)
+    mean_slope = x @ plan.mean_slope
+    centred = x - mean_slope[..., :1]
     c2 = centred * centred
-    var = c2.mean(axis=-1)
-    flat = var <= _EPS
-    inv_var = 1.0 / np.where(flat, 1.0, var)
-    skew = (c2 * centred).mean(axis=-1) * inv_var**1.5
-    kurt = (c2 * c2).mean(axis=-1) * inv_var * inv_var - 3.0
-    skew[flat] = 0.0
-    kurt[flat] = 0.0
-    rms = np.sqrt((x * x).mean(axis=-1))
-    tc, tc2 = _time_axis(length)
-    slope = (centred * tc).sum(axis=-1) / tc2
-    detrended = centred - slope[..., None] * tc
+    moments = np.stack([c2 * centred, c2 * c2], axis=-2).sum(axis=-1) / length  # m3, m4
+    live = var > _EPS
+    inv_var = 1.0 / np.where(live, var, 1.0)
+    skew = moments[..., 0] * inv_var**1.5
+    kurt = moments[..., 1] * inv_var * inv_var - 3.0 * live
+    detrended = x @ plan.detrend
     signs = np.signbit(detrended)
     crossings = (signs[..., 1:] != signs[..., :-1]).sum(axis=-1) * (RATE_HZ / (length - 1))
-    spectrum = np.fft.rfft(detrended, axis=-1)
-    power = spectrum.real**2 + spectrum.imag**2
-    sums = power @ _spectral_weights(length)  # (..., 5)
-    total = sums[..., 4:5] + _EPS
-    shares = sums[..., :4] / total  # three band shares and the centroid
-    return np.concatenate([np.stack([rms, skew, kurt, crossings, slope], axis=-1), shares], axis=-1)
+    spectrum = detrended @ plan.dft
+    sums = (spectrum * spectrum) @ plan.spectral  # (..., 5)
+    shares = sums[..., :4] / (sums[..., 4:5] + _EPS)  # three band shares and the centroid
+    first = np.stack([np.sqrt(mean_sq), skew, kurt, crossings, mean_slope[..., 1]], axis=-1)
+    return np.concatenate([first, shares], axis=-1)
 
 
-def _corr(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Pearson correlation along the last axis; 0 where either side is flat."""
-    ac = a - a.mean(axis=-1, keepdims=True)
-    bc = b - b.mean(axis=-1, keepdims=True)
-    denom = np.sqrt((ac * ac).sum(axis=-1) * (bc * bc).sum(axis=-1))
+def _joint(
+    series: FloatArray, mean: FloatArray, var: FloatArray, mean_sq: FloatArray
+) -> FloatArray:
+    """corr(pressure, mic) and corr(|d pressure/dt|, mic) from moments already known; 0 if flat."""
+    pressure, mic, dp = series[:, 0], series[:, 1], np.abs(series[:, 2])
+    mean_abs_dp = dp.mean(axis=-1)
+    cross = np.stack([pressure, dp], axis=1) * mic[:, None]
+    cov = cross.mean(axis=-1) - np.stack([mean[:, 0], mean_abs_dp], axis=1) * mean[:, 1:2]
+    spread = np.stack([var[:, 0], np.maximum(mean_sq[:, 2] - mean_abs_dp**2, 0.0)], axis=1)
+    denom = np.sqrt(spread * var[:, 1:2])
     flat = denom <= _EPS
-    out: FloatArray = (ac * bc).sum(axis=-1) / np.where(flat, 1.0, denom)
-    out[flat] = 0.0
+    out: FloatArray = np.where(flat, 0.0, cov / np.where(flat, 1.0, denom))
     return out
 
 
@@ -182,8 +198,8 @@ def extract(windows: NDArray[np.floating], rate_hz: float = RATE_HZ) -> FloatArr
     series[:, 2:4] = _gradient(series[:, 0:2], rate_hz)
     series[:, 4:6] = _gradient(series[:, 2:4], rate_hz)
     x = series[:, 0:2]
-    paper = _ten_stats(series, dt).reshape(n, -1)
-    extras = _extras(x).reshape(n, -1)
-    pairs_a = np.stack([series[:, 0], np.abs(series[:, 2])], axis=1)
-    joint = _corr(pairs_a, series[:, 1:2])
+    stats, var, mean_sq = _ten_stats(series, dt)
+    paper = stats.reshape(n, -1)
+    extras = _extras(x, var[:, 0:2], mean_sq[:, 0:2]).reshape(n, -1)
+    joint = _joint(series, stats[..., 3], var, mean_sq)
     return np.concatenate([paper, extras, joint], axis=1)
