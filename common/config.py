@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
-from common.keys import InvalidKeyError, check_robot_id
+from common.keys import check_robot_id  # its InvalidKeyError is a ValueError
 
 ENV_PREFIX = "HUGGIEBOT_"
 DEFAULT_PORT = 7447
@@ -58,16 +58,9 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
-def _robot(value: str) -> str:
-    try:
-        return check_robot_id(value)
-    except InvalidKeyError as exc:
-        raise ValueError(str(exc)) from None
-
-
 @dataclass(frozen=True)
 class BusSettings:
-    robot: str = setting("huggie", "robot id; the first part of every key", check=_robot)
+    robot: str = setting("huggie", "robot id; the first part of every key", check=check_robot_id)
     mode: Literal["peer", "client", "router"] = setting(
         "peer", "Zenoh mode: peer needs no router; client needs one; router is one"
     )

@@ -27,19 +27,12 @@ from common import logs
 from common import messages as msg
 from common.config import ConfigError, Source, load, setting
 from common.fields import Scalar
-from common.keys import InvalidKeyError, check_service_name
+from common.keys import check_service_name
 from common.runtime import Service, ServiceSettings
 from services.behavior import core, eq3, mapping
 from services.behavior.speech import Speaker, SpeakMode, SpeechError
 
 log = logging.getLogger("huggiebot.behavior")
-
-
-def _service_name(value: str) -> str:
-    try:
-        return check_service_name(value)
-    except InvalidKeyError as exc:
-        raise ValueError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -59,7 +52,7 @@ class BehaviorServiceSettings:
     needed: tuple[str, ...] = setting(
         ("perception", "vision", "arms"),
         "services that must be alive (liveliness) before inviting; losing one releases",
-        check=_service_name,
+        check=check_service_name,
     )
     paper_mode: bool = setting(
         False, "HuggieBot 3.0 as published: no re-grip guard, no timeouts, no staleness check"
