@@ -204,3 +204,18 @@ def test_bad_config_fails_at_start_with_the_setting_named(procs: Procs) -> None:
     bad = procs.huggiebot("router", name="router", env={"HUGGIEBOT_ROBOT": "No Such/Robot"})
     assert bad.wait(timeout=10) == 2
     assert "HUGGIEBOT_ROBOT" in bad.stderr() and "Traceback" not in bad.stderr()
+
+
+def test_wait_for_services_by_liveliness_with_a_timeout(procs: Procs, bus_port: int) -> None:
+    from common.runtime import wait_for_services
+
+    session = open_session(BusSettings(port=bus_port))
+    try:
+        keys = Keys("huggie")
+        started = time.monotonic()
+        assert wait_for_services(session, keys, ["ticker"], timeout_s=1.0) == {"ticker"}
+        assert time.monotonic() - started < 4.0
+        procs.start(TICKER, name="ticker")
+        assert wait_for_services(session, keys, ["ticker"], timeout_s=15.0) == set()
+    finally:
+        session.close()
