@@ -50,6 +50,9 @@ class SensorShell:
     def __init__(self, service: Service, settings: SensorSettings) -> None:
         self.service = service
         self.settings = settings
+        # Host time for the samples: the monotonic clock, shifted once onto Unix time, so a
+        # wall-clock step (NTP) never makes the samples jump while the service runs.
+        self._epoch = time.time() - time.monotonic()
         self.core = SensorCore(min_rate_hz=settings.min_rate_hz)
         self.lock = threading.Lock()
         self.connected = False
@@ -61,12 +64,15 @@ class SensorShell:
             self.on_line,
             self.on_state,
             self.on_partial,
-            time.time,
+            self.clock,
             baud=settings.baud,
         )
         service.every(1.0, self.publish_status)
         self.publish_delays: deque[float] = deque(maxlen=2000)
         service.status_detail = self.detail
+
+    def clock(self) -> float:
+        return time.monotonic() + self._epoch
 
     def on_line(self, raw: bytes, arrival: float) -> None:
         with self.lock:
@@ -83,7 +89,7 @@ class SensorShell:
         self.samples.put(
             ChestSample(seq=out.seq, t=out.t, pressure_pa=out.pressure_pa, mic=out.mic)
         )
-        self.publish_delays.append(time.time() - arrival)
+        self.publish_delays.append(self.clock() - arrival)
 
     def detail(self) -> dict[str, Scalar]:
         """Port state and how long a line takes from the serial read to the bus (p50/p99)."""
@@ -105,7 +111,7 @@ class SensorShell:
             self.core.fault_partial()
 
     def publish_status(self) -> None:
-        now = time.time()
+        now = self.clock()
         with self.lock:
             st = self.core.status(now, self.connected)
         if st.rate_low and not self.was_low:
