@@ -202,7 +202,8 @@ class World:
 
     def on_arm_event(self, msg: ArmEvent, _key: str) -> None:
         with self.lock:
-            self.story.arm_event(self.now(), msg.kind)
+            reason = msg.detail.get("reason")
+            self.story.arm_event(self.now(), msg.kind, reason if isinstance(reason, str) else "")
 
     def tick(self) -> None:
         with self.lock:
@@ -212,6 +213,7 @@ class World:
             self._logged = len(self.story.log)
             guest = self.story.guest
             present = self.story.torso_present and guest is not None
+            lean = self.story.lean_n(self.now())
             height = guest.body.height_m if guest else 1.7
             girth = guest.girth_m if guest else 1.0
             path_version = (
@@ -231,7 +233,7 @@ class World:
                 girth_m=girth,
                 height_m=float(np.clip(height, 1.0, 2.3)),
                 gap_m=0.0,
-                lean_n=0.0,
+                lean_n=lean,
             )
         )
 

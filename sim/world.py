@@ -9,7 +9,9 @@ One visitor at a time: they walk in from the side and stop about 2.5 m away (as 
 paper's studies); when the robot asks for a hug they walk up after a human reaction time;
 standing at the robot, they wait for the arms to close, then hug (a natural hug from the
 touch model: a baseline hold, a few gestures, hands off), and leave once the arms open.
-A visitor nobody invites, or whose hug never closes, gives up and leaves.
+A visitor nobody invites, or whose hug never closes, gives up and leaves. About one visitor
+in three ends the hug by leaning back against the arms instead of letting go first, the
+paper's second way out, which the arms must answer with a torque release.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ AT_ROBOT_M = 0.45  # the camera-to-torso distance when the torso touches the che
 GIVE_UP_INVITE_S = 40.0
 GIVE_UP_CLOSE_S = 20.0
 BETWEEN_VISITORS_S = (4.0, 10.0)
+LEAN_BACK_SHARE = 0.35
+LEAN_RAMP_N_PER_S = 200.0
+LEAN_MAX_N = 400.0
 
 
 class Stage(enum.StrEnum):
@@ -51,8 +56,10 @@ class Guest:
     girth_m: float
     toucher: Person
     visitor: Visitor
+    leans_back: bool = False
     hug: HugTrace | None = None
     hug_started: float = 0.0
+    lean_at: float = float("inf")
 
 
 @dataclass
@@ -86,15 +93,17 @@ class Story:
         self.guest.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
         self._to(t, Stage.APPROACHING, f"accepts the invitation after {reaction:.1f} s")
 
-    def arm_event(self, t: float, kind: str) -> None:
+    def arm_event(self, t: float, kind: str, reason: str = "") -> None:
         if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
             g = self.guest
             g.hug = simulate_hug(g.toucher, natural_hug_script(g.toucher, self.rng), self.rng)
             g.hug_started = t
+            if g.leans_back:
+                g.lean_at = t + 0.6 * float(g.hug.t[-1])
             self.hugs += 1
             self._to(t, Stage.HUGGING, "the arms closed")
         elif kind in ("released", "at_rest") and self.stage is Stage.HUGGING:
-            self._leave(t, f"the arms opened ({kind})")
+            self._leave(t, f"the arms opened ({kind}{': ' + reason if reason else ''})")
 
     # time --------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
@@ -126,6 +135,13 @@ class Story:
     def torso_present(self) -> bool:
         return self.stage in (Stage.AT_ROBOT, Stage.HUGGING)
 
+    def lean_n(self, t: float) -> float:
+        """How hard the visitor leans back against the arms now (0 = standing in the hug)."""
+        g = self.guest
+        if self.stage is not Stage.HUGGING or g is None or t < g.lean_at:
+            return 0.0
+        return min(LEAN_MAX_N, LEAN_RAMP_N_PER_S * (t - g.lean_at))
+
     def touch_sample(self, t: float) -> tuple[float, int] | None:
         """The hug's (pressure rise, mic) at ``t``; None for an untouched chamber."""
         g = self.guest
@@ -145,10 +161,14 @@ class Story:
         body = Body(height, build=float(self.rng.uniform(0.85, 1.2)))
         toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
         visitor = Visitor(body)
+        leans_back = bool(self.rng.random() < LEAN_BACK_SHARE)
         visitor.arrive(t, z=INVITE_STOP_M, speed_mps=1.0)
         girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
-        self.guest = Guest(self.visitors, body, girth, toucher, visitor)
-        self._to(t, Stage.ARRIVING, f"visitor {self.visitors}, {height:.2f} m tall, walks in")
+        self.guest = Guest(self.visitors, body, girth, toucher, visitor, leans_back)
+        style = ", will lean back to end the hug" if leans_back else ""
+        self._to(
+            t, Stage.ARRIVING, f"visitor {self.visitors}, {height:.2f} m tall, walks in{style}"
+        )
 
     def _leave(self, t: float, why: str) -> None:
         if self.guest is not None:
