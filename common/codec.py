@@ -32,8 +32,7 @@ class DecodeError(ValueError):
 
 
 def _pack_array(arr: np.ndarray[Any, Any]) -> msgpack.ExtType:
-    dtype = arr.dtype.newbyteorder("<") if arr.dtype.byteorder == ">" else arr.dtype
-    code = _CODE_OF.get(np.dtype(dtype).newbyteorder("<"))
+    code = _CODE_OF.get(arr.dtype.newbyteorder("<"))
     if code is None:
         raise TypeError(f"dtype {arr.dtype} cannot go on the wire")
     if arr.ndim > _MAX_RANK:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from typing import Annotated, Any, ClassVar, Self, dataclass_transform
+from typing import Annotated, Any, ClassVar, Literal, Self, dataclass_transform
 
 import numpy as np
 
@@ -40,11 +40,13 @@ from common.fields import (
 Seq = Annotated[int, Int(0, 2**63 - 1)]
 Time = Annotated[float, Real(0.0, 1e11)]
 
-GESTURES = ("hold", "rub", "pat", "squeeze")
+Gesture = Literal["hold", "rub", "pat", "squeeze"]
+GESTURES: tuple[Gesture, ...] = typing.get_args(Gesture)
 ARMS = ("left", "right")
 JOINTS_PER_ARM = 6
 
 _REGISTRY: dict[str, type[Message]] = {}
+_LARGEST = 0  # the largest MAX_BYTES of any registered kind: decode_any's default limit
 M = typing.TypeVar("M", bound="Message")
 
 
@@ -108,7 +110,7 @@ def message_types() -> dict[str, type[Message]]:
 
 def decode_any(payload: bytes, max_bytes: int | None = None) -> Message:
     """Decode a payload of any known kind; raises only DecodeError."""
-    limit = max_bytes if max_bytes is not None else max(c.MAX_BYTES for c in _REGISTRY.values())
+    limit = max_bytes if max_bytes is not None else _LARGEST
     raw = codec.unpack(payload, max_bytes=limit)
     if not isinstance(raw, list) or len(raw) < 2:
         raise DecodeError("a message is an array [kind, version, fields...]")
@@ -138,7 +140,9 @@ def _message(cls: type[M]) -> type[M]:
         raise TypeError(f"message kind {cls.KIND!r} defined twice")
     out = dataclasses.dataclass(frozen=True, slots=True)(cls)
     _bind_checks(out)
+    global _LARGEST  # noqa: PLW0603 (kinds register once, at import)
     _REGISTRY[out.KIND] = out
+    _LARGEST = max(_LARGEST, out.MAX_BYTES)
     return out
 
 
@@ -271,7 +275,7 @@ ARM_COMMAND_KINDS = (
     "release",
     "estop",
 )
-ARM_EVENT_KINDS = (
+ArmEventKind = Literal[
     "accepted",
     "refused",
     "invite_reached",
@@ -281,7 +285,8 @@ ARM_EVENT_KINDS = (
     "released",
     "at_rest",
     "fault",
-)
+]
+ARM_EVENT_KINDS: tuple[ArmEventKind, ...] = typing.get_args(ArmEventKind)
 ARM_PHASES = (
     "rest",
     "moving",

@@ -204,10 +204,3 @@ class FakeChestBoard:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._master = self._slave = None
-
-
-def steady_source(pressure_pa: float = 101_000.0, seed: int = 0) -> Iterator[tuple[float, int]]:
-    """An untouched chamber: barometric noise around a constant, a quiet room on the mic."""
-    rng = np.random.default_rng(seed)
-    while True:
-        yield pressure_pa + float(rng.normal(0, 1.5)), int(rng.integers(2, 12))

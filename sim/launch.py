@@ -43,7 +43,7 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
 from sim.chestboard import FakeChestBoard
-from sim.world import Stage, Story
+from sim.world import Story
 
 log = logging.getLogger("huggiebot.sim")
 
@@ -348,6 +348,3 @@ def _bus_env(settings: ServiceSettings) -> dict[str, str]:
     if bus.connect is not None:
         env["HUGGIEBOT_CONNECT"] = ",".join(bus.connect)
     return env
-
-
-__all__ = ["Stage", "run"]

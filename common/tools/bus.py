@@ -15,7 +15,7 @@ from common.config import Source
 from common.display import format_message
 from common.keys import ROOT, Keys
 from common.messages import Message, message_types
-from common.runtime import Service, ServiceSettings, alive_services
+from common.runtime import Service, ServiceSettings
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -75,10 +75,6 @@ def _list(settings: ServiceSettings, args: argparse.Namespace) -> int:
             if reply.ok is not None:
                 parts = str(reply.ok.key_expr).split("/")
                 found.setdefault(parts[1], set()).add(parts[-1])
-        if not args.all_robots:
-            found.setdefault(settings.bus.robot, set()).update(
-                alive_services(session, keys, timeout_s=0.2)
-            )
     finally:
         session.close()
     if not any(found.values()):

@@ -37,6 +37,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Final, Literal
 
+from common.messages import ArmEventKind
 from services.behavior import eq3
 from services.behavior.eq3 import HOLD, SQUEEZE, Gesture, ResponseModel
 
@@ -126,18 +127,6 @@ def _check_duration(name: str, value: float) -> None:
 
 
 # ----------------------------------------------------------------------------------- events
-
-ArmEventKind = Literal[
-    "accepted",
-    "refused",
-    "invite_reached",
-    "closed",
-    "gesture_started",
-    "gesture_finished",
-    "released",
-    "at_rest",
-    "fault",
-]
 
 
 @dataclass(frozen=True)

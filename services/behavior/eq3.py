@@ -23,10 +23,12 @@ import random
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final, Literal, TypeGuard
+from typing import Any, Final, TypeGuard
 
-Gesture = Literal["hold", "rub", "pat", "squeeze"]
-GESTURES: Final[tuple[Gesture, ...]] = ("hold", "rub", "pat", "squeeze")
+# re-exported: the gestures are Eq. 3's vocabulary, defined once with the messages
+from common.messages import GESTURES as GESTURES  # noqa: PLC0414
+from common.messages import Gesture as Gesture  # noqa: PLC0414
+
 HOLD: Final = "hold"
 SQUEEZE: Final = "squeeze"
 RATING_MIN: Final = 0.0

@@ -15,12 +15,12 @@ messages carry their recorded times, drives the same timers from its own time li
 
 from __future__ import annotations
 
-import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, TypeGuard
 
 from common import messages as msg
+from common.messages import ARM_EVENT_KINDS, ArmEventKind
 from services.behavior import core, eq3
 
 # --------------------------------------------------------------------------- messages → events
@@ -53,11 +53,8 @@ def user_event(m: msg.UserObservation) -> core.UserSeen | core.UserGone:
     )
 
 
-_ARM_EVENT_KINDS: frozenset[str] = frozenset(typing.get_args(core.ArmEventKind))
-
-
-def _is_arm_event_kind(kind: str) -> TypeGuard[core.ArmEventKind]:
-    return kind in _ARM_EVENT_KINDS
+def _is_arm_event_kind(kind: str) -> TypeGuard[ArmEventKind]:
+    return kind in ARM_EVENT_KINDS
 
 
 def arm_event(m: msg.ArmEvent) -> core.ArmEvent:
