@@ -69,22 +69,16 @@ def line_to_bus(seconds: float) -> tuple[list[float], int, ServiceStatus | None]
                     Probe(port, Keys("huggie").chest_sample, ChestSample) as probe,
                     Probe(port, Keys("huggie").status("sensor"), ServiceStatus) as status,
                 ):
-                    arrivals: dict[tuple[float, int], float] = {}
-                    original = probe._on_sample
-
-                    def stamped(sample: object) -> None:
-                        original(sample)  # type: ignore[arg-type]
-                        last = probe.got[-1]
-                        arrivals[(round(last.pressure_pa, 2), last.mic)] = time.time()
-
-                    probe._sub.undeclare()
-                    probe._sub = probe._session.declare_subscriber(probe.key, stamped)
                     time.sleep(3.0)  # the sensor connects
                     start = len(board.sent)
                     time.sleep(seconds)
                     sent = board.sent[start:]
                     time.sleep(1.2)
                     last = status.snapshot()[-1] if status.snapshot() else None
+                    arrivals = {
+                        (round(m.pressure_pa, 2), m.mic): at
+                        for m, at in zip(probe.snapshot(), probe.arrivals, strict=False)
+                    }
             finally:
                 sensor.terminate()
                 sensor.wait(timeout=5)

@@ -27,6 +27,31 @@ def bus_env(bus_port: int) -> dict[str, str]:
     return env
 
 
+@pytest.fixture(scope="session")
+def gesture_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small gesture model trained once on a simulated corpus, for the perception tests."""
+    from services.perception.dataset import find_hug
+    from services.perception.recordings import read_recordings
+    from services.perception.train_cli import fit_and_save
+    from services.perception.training import Config, FeatureCache
+    from sim.touch.corpus import write_corpus
+
+    root = tmp_path_factory.mktemp("model")
+    recs = list(read_recordings(write_corpus(root / "corpus", users=8, seed=11)).recordings)
+    path = root / "gesture.onnx"
+    fit_and_save(
+        FeatureCache(recs, [find_hug(r) for r in recs]),
+        Config(50, 37, 0.75),
+        trees=40,
+        seed=0,
+        path=path,
+        data_sha="test",
+        protocol="test",
+        notes="",
+    )
+    return path
+
+
 @pytest.fixture
 def procs(tmp_path: Path, bus_env: dict[str, str]) -> Iterator[Procs]:
     with processes(tmp_path, bus_env) as p:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from types import TracebackType
 from typing import Generic, TypeVar
 
@@ -24,12 +25,14 @@ class Probe(Generic[M]):
         self.msg_type = msg_type
         self.got: list[M] = []
         self.keys: list[str] = []  # the concrete key of each message in ``got``
+        self.arrivals: list[float] = []  # time.time() when each message in ``got`` arrived
         self.invalid = 0
         self._lock = threading.Lock()
         self._session = open_session(BusSettings(port=port))
         self._sub = self._session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        arrived = time.time()
         try:
             msg = self.msg_type.decode(sample.payload.to_bytes())
         except DecodeError:
@@ -39,6 +42,7 @@ class Probe(Generic[M]):
         with self._lock:
             self.got.append(msg)
             self.keys.append(str(sample.key_expr))
+            self.arrivals.append(arrived)
 
     def snapshot(self) -> list[M]:
         with self._lock:

@@ -14,13 +14,14 @@ from common.keys import Keys
 from common.messages import ChestSample, ContactEvent, GestureEstimate
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, wait_until
-from tests.integration.test_perception_pipeline import model  # noqa: F401  (the fixture)
 
 pytestmark = pytest.mark.integration
 
 
-def test_two_robots_one_process(procs: Procs, bus_port: int, model: Path) -> None:  # noqa: F811
-    perception = procs.huggiebot("perception", "--all-robots", "--model", str(model), name="p")
+def test_two_robots_one_process(procs: Procs, bus_port: int, gesture_model: Path) -> None:
+    perception = procs.huggiebot(
+        "perception", "--all-robots", "--model", str(gesture_model), name="p"
+    )
     perception.wait_for_output("bus open", timeout=20)
     robots = ("left-lab", "right-lab")
     with (

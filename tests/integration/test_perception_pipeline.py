@@ -13,13 +13,9 @@ import pytest
 from common.keys import Keys
 from common.messages import ContactEvent, GestureEstimate
 from services.perception.classify import load_classifier
-from services.perception.dataset import find_hug
 from services.perception.evaluate import detect
-from services.perception.recordings import Recording, read_recordings
-from services.perception.train_cli import fit_and_save
-from services.perception.training import Config, FeatureCache
+from services.perception.recordings import Recording
 from sim.chestboard import FakeChestBoard
-from sim.touch.corpus import write_corpus
 from sim.touch.labels import Action
 from sim.touch.model import simulate_hug
 from sim.touch.person import sample_person
@@ -33,26 +29,6 @@ SPEEDUP = 3.0  # the board runs 3x faster than real time: the logic counts sampl
 # The accuracy this pipeline must reach on a fresh person (paper's definition), stated from
 # the calibration in docs/perception.md with a margin for a single person's variation.
 MIN_ACCURACY = 0.7
-
-
-@pytest.fixture(scope="module")
-def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("model")
-    corpus = write_corpus(root / "corpus", users=8, hugs=16, seed=11)
-    recs = list(read_recordings(corpus).recordings)
-    cache = FeatureCache(recs, [find_hug(r) for r in recs])
-    path = root / "gesture.onnx"
-    fit_and_save(
-        cache,
-        Config(50, 37, 0.75),
-        trees=40,
-        seed=0,
-        path=path,
-        data_sha="test",
-        protocol="test",
-        notes="",
-    )
-    return path
 
 
 def scripted_hugs(actions: list[Action], seed: int) -> tuple[list[Recording], list[np.ndarray]]:
@@ -116,10 +92,11 @@ def contact_spans(events: list[ContactEvent], regrip_s: float = 1.0) -> list[tup
 
 
 def test_scripted_hugs_are_classified_live_as_offline(
-    procs: Procs, tmp_path: Path, bus_port: int, model: Path
+    procs: Procs, tmp_path: Path, bus_port: int, gesture_model: Path
 ) -> None:
     actions = [Action.PAT, Action.SQUEEZE]
     recs, traces = scripted_hugs(actions, seed=2024)
+    model = gesture_model
     clf = load_classifier(str(model))
     offline = [[d.label for d in detect(r, clf)] for r in recs]
     go, done = threading.Event(), threading.Event()
