@@ -1,9 +1,10 @@
 """Calibrating the simulated corpus to the paper's published accuracy, in the open.
 
-The touch model's ``overlap`` knob sets how much the gestures' signatures overlap between
-classes and people. This sweep generates the 32 x 16 corpus at several settings and runs the
-paper's pipeline on each (random 70/20/10 split of segments, random forest, W = 50, O = 37,
-T = 0.75), next to the user-independent split. Choosing the setting whose paper-protocol test
+Three knobs set how hard the corpus is: ``overlap`` (how much the gestures' signatures overlap
+between classes and people), and the annotator's ``label_noise`` and ``annotation_jitter_s``.
+This sweep generates the 32 x 16 corpus at several settings and runs the paper's pipeline on
+each (random 70/20/10 split of segments, random forest, W = 50, O = 37, T = 0.75), next to the
+user-independent split. Choosing the setting whose paper-protocol test
 accuracy is nearest the paper's 88 % calibrates a simulator to one published figure: it says
 nothing about how real people touch.
 """
@@ -15,8 +16,6 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from services.perception.dataset import find_hug
 from services.perception.recordings import read_recordings
@@ -32,18 +31,34 @@ from sim.touch.person import Variability
 
 
 @dataclass(frozen=True)
-class CalibrationPoint:
+class Knobs:
     overlap: float
+    label_noise: float
+    annotation_jitter_s: float
+
+    @classmethod
+    def parse(cls, text: str) -> Knobs:
+        """``overlap:label_noise:jitter``, e.g. ``0.3:0.10:0.35``."""
+        try:
+            o, n, j = (float(part) for part in text.split(":"))
+        except ValueError:
+            raise ValueError(f"{text!r} is not overlap:label_noise:jitter") from None
+        return cls(o, n, j)
+
+
+@dataclass(frozen=True)
+class CalibrationPoint:
+    knobs: Knobs
     paper_accuracy: float
     user_accuracy: float
 
 
 def sweep(
-    overlaps: Sequence[float], users: int = 32, hugs: int = 16, seed: int = 0, trees: int = 50
+    points: Sequence[Knobs], users: int = 32, hugs: int = 16, seed: int = 0, trees: int = 50
 ) -> list[CalibrationPoint]:
-    points = []
-    for overlap in overlaps:
-        variability = dataclasses.replace(Variability(), overlap=overlap)
+    out = []
+    for knobs in points:
+        variability = dataclasses.replace(Variability(), **dataclasses.asdict(knobs))
         with tempfile.TemporaryDirectory() as tmp:
             root = write_corpus(
                 Path(tmp) / "c", users=users, hugs=hugs, seed=seed, variability=variability
@@ -53,31 +68,49 @@ def sweep(
         config = [Config(*PAPER_CHOICE)]
         paper = run_protocol("paper", cache, config, choose_paper, trees, seed)
         by_user = run_protocol("users", cache, config, choose_paper, trees, seed)
-        points.append(CalibrationPoint(overlap, paper.test_accuracy, by_user.test_accuracy))
-    return points
+        out.append(CalibrationPoint(knobs, paper.test_accuracy, by_user.test_accuracy))
+    return out
 
 
 def nearest(points: Sequence[CalibrationPoint], target: float = 0.88) -> CalibrationPoint:
     return min(points, key=lambda p: abs(p.paper_accuracy - target))
 
 
+def _knobs(k: Knobs) -> str:
+    return f"{k.overlap:.2f} | {k.label_noise:.2f} | {k.annotation_jitter_s:.2f}"
+
+
 def table(points: Sequence[CalibrationPoint]) -> str:
-    rows = ["| overlap | paper protocol | user-independent |", "|---|---|---|"]
+    rows = [
+        "| overlap | label_noise | jitter (s) | paper protocol | user-independent |",
+        "|---|---|---|---|---|",
+    ]
     rows += [
-        f"| {p.overlap:.2f} | {p.paper_accuracy:.1%} | {p.user_accuracy:.1%} |" for p in points
+        f"| {_knobs(p.knobs)} | {p.paper_accuracy:.1%} | {p.user_accuracy:.1%} |" for p in points
     ]
     return "\n".join(rows)
 
 
-def run_sweep(overlaps: Sequence[float], seed: int) -> int:
-    points = sweep(overlaps, seed=seed)
-    print(table(points))
-    best = nearest(points)
+def run_sweep(points: Sequence[Knobs], seed: int) -> int:
+    results = sweep(points, seed=seed)
+    print(table(results))
+    best = nearest(results)
     print(
-        f"nearest the paper's 88 %: overlap = {best.overlap:.2f} "
+        f"nearest the paper's 88 %: overlap | label_noise | jitter = {_knobs(best.knobs)} "
         f"({best.paper_accuracy:.1%} paper protocol, {best.user_accuracy:.1%} by user)"
     )
     return 0
 
 
-DEFAULT_OVERLAPS = tuple(float(x) for x in np.round(np.arange(0.2, 0.81, 0.1), 2))
+# the points of the calibration table in docs/perception.md
+DEFAULT_POINTS = tuple(
+    Knobs(*p)
+    for p in (
+        (0.3, 0.03, 0.15),
+        (0.3, 0.08, 0.30),
+        (0.3, 0.10, 0.35),
+        (0.3, 0.15, 0.50),
+        (0.6, 0.08, 0.30),
+        (0.9, 0.03, 0.15),
+    )
+)

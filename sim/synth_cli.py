@@ -40,12 +40,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
         )
     cal = sub.add_parser(
         "calibrate",
-        help="sweep the overlap knob: the paper's pipeline accuracy at each setting",
+        help="sweep the difficulty knobs: the paper's pipeline accuracy at each setting",
         description="Generate the 32 x 16 corpus at each overlap setting and run the paper's "
         "pipeline (W=50 O=37 T=0.75, random split) and the user-independent one on it. "
         "Calibrates the simulator to the paper's 88 %; says nothing about real people.",
     )
-    cal.add_argument("--overlaps", type=float, nargs="*", default=None)
+    cal.add_argument(
+        "--points",
+        nargs="*",
+        default=None,
+        metavar="O:N:J",
+        help="settings as overlap:label_noise:annotation_jitter_s (default: the table of "
+        "docs/perception.md)",
+    )
     cal.add_argument("--seed", type=int, default=0)
     plot = sub.add_parser("plot", help="figures of pressure and mic for the four gestures")
     plot.add_argument("corpus", nargs="?", type=Path, help="corpus (default: generate seed 0)")
@@ -63,9 +70,14 @@ def _progress(total: int) -> Any:
 
 def run(args: argparse.Namespace, source: Source) -> int:
     if args.action == "calibrate":
-        from sim.calibrate import DEFAULT_OVERLAPS, run_sweep
+        from sim.calibrate import DEFAULT_POINTS, Knobs, run_sweep
 
-        return run_sweep(args.overlaps or DEFAULT_OVERLAPS, args.seed)
+        try:
+            points = [Knobs.parse(p) for p in args.points] if args.points else DEFAULT_POINTS
+        except ValueError as exc:
+            print(f"huggiebot synth calibrate: {exc}", file=sys.stderr)
+            return 2
+        return run_sweep(points, args.seed)
     if args.action == "plot":
         from sim.touch.plot import DEFAULT_USERS, plot_corpus_figures
 

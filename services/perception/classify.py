@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +46,4 @@ class Classifier:
 
 
 def load_classifier(path: str) -> Classifier:
-    from pathlib import Path
-
     return Classifier(GestureModel(Path(path), FEATURE_NAMES))

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from common.config import Source
+from services.perception.classify import load_classifier
 from services.perception.dataset import CLASSES, find_hug
 from services.perception.features import FEATURE_NAMES
 from services.perception.model_file import ModelMeta, save
@@ -286,8 +287,6 @@ def _run_transfer(args: argparse.Namespace) -> int:
     if held:
         held_cache = FeatureCache(held, _spans(held))
         data = held_cache.labelled(config)
-        from services.perception.classify import load_classifier
-
         clf = load_classifier(str(args.model))
         pred = np.array(clf.model.classes)[clf.model.predict_proba(data.X).argmax(axis=1)]
         summary["held_out_accuracy"] = float((pred == data.y).mean())
