@@ -115,9 +115,7 @@ def test_keys_are_built_for_a_valid_robot_only() -> None:
     assert keys.driver_command("left") == "huggiebot/huggie-2/driver/arms/left/command"
     assert keys.alive("sensor") == "huggiebot/huggie-2/alive/sensor"
     assert Keys.fleet().chest_sample == "huggiebot/*/chest/sample"
-    for bad in ("", "Huggie", "a/b", "*", "x" * 33, "with space"):
-        if bad == "*":
-            continue
+    for bad in ("", "Huggie", "a/b", "x" * 33, "with space"):
         with pytest.raises(InvalidKeyError):
             Keys(bad)
     with pytest.raises(InvalidKeyError):
