@@ -3,11 +3,14 @@
 Arrays travel as a msgpack extension (type 1): a one-byte dtype code, a one-byte rank, the
 shape as little-endian uint32s, then the raw little-endian bytes. Decoding never trusts the
 payload: every limit is checked before memory is touched, and any failure raises DecodeError.
+Encoding is thread-safe: each thread packs with its own ``msgpack.Packer`` (a Packer keeps
+its buffer between calls, so one shared by several threads interleaves their messages).
 """
 
 from __future__ import annotations
 
 import struct
+import threading
 from typing import Any
 
 import msgpack
@@ -77,12 +80,21 @@ def _default(obj: object) -> object:
     raise TypeError(f"cannot encode {type(obj).__name__}")
 
 
-_packer = msgpack.Packer(default=_default, use_bin_type=True)
+class _ThreadPacker(threading.local):
+    """One Packer per thread: reused, it is faster than a fresh one (its buffer stays
+    allocated, which matters for depth frames) and, unshared, it cannot mix two messages."""
+
+    def __init__(self) -> None:
+        self.packer = msgpack.Packer(default=_default, use_bin_type=True)
+
+
+_local = _ThreadPacker()
 
 
 def pack(obj: object) -> bytes:
-    """Encode a plain structure (lists, dicts, scalars, numpy arrays) as msgpack."""
-    return _packer.pack(obj)
+    """Encode a plain structure (lists, dicts, scalars, numpy arrays) as msgpack; thread-safe."""
+    packed: bytes = _local.packer.pack(obj)
+    return packed
 
 
 def unpack(payload: bytes, max_bytes: int) -> Any:

@@ -117,6 +117,12 @@ class RuntimeSettings:
     inbox: int = setting(
         4096, "bounded queue between Zenoh's threads and the service's worker", lo=1, hi=10**7
     )
+    max_skew_s: float = setting(
+        30.0,
+        "messages stamped further than this from the receiver's clock are refused "
+        "(0: off, for replays of old recordings)",
+        lo=0.0,
+    )
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """Field checks for message validation.
 
 Each check takes an untrusted value and returns it (converted where the wire form differs, e.g.
-an int where a float is expected) or raises DecodeError naming what is wrong. Message classes
-declare one check per field with ``typing.Annotated``.
+an int where a float is expected) or raises DecodeError naming what is wrong; no other
+exception ever leaves a check (``check_all`` turns any that would into a DecodeError too).
+Message classes declare one check per field with ``typing.Annotated``.
 """
 
 from __future__ import annotations
@@ -10,13 +11,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
 from common.codec import DecodeError
 
 Scalar = float | int | str | bool | None
+
+# A plain list is accepted for an array field only up to this many elements (a joint vector
+# typed into ``huggiebot bus pub``); larger arrays travel as the codec's array extension.
+MAX_LIST_ELEMENTS: Final = 64
 
 
 class Check:
@@ -50,7 +55,10 @@ class Real(Check):
         if kind is not float:
             if kind is bool or not isinstance(value, float | int | np.floating | np.integer):
                 raise DecodeError(f"expected a number, got {kind.__name__}")
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                raise DecodeError("integer too large for a number") from None
         if not self.lo <= value <= self.hi:  # also rejects NaN
             raise DecodeError(f"{value} is outside [{self.lo}, {self.hi}]")
         return float(value)
@@ -150,7 +158,12 @@ class Mapping(Check):
 
 @dataclass(frozen=True, slots=True)
 class Array(Check):
-    """A numpy array with one of the allowed dtypes and a shape; ``None`` dims are free."""
+    """A numpy array with one of the allowed dtypes and a shape; ``None`` dims are free.
+
+    On the wire an array is the codec's array extension. A plain list (nested for rank > 1)
+    is taken only for a fully fixed shape of at most MAX_LIST_ELEMENTS, with every element a
+    number (never a bool or a string) that fits the first allowed dtype.
+    """
 
     dtypes: tuple[str, ...]
     shape: tuple[int | None, ...]
@@ -159,7 +172,7 @@ class Array(Check):
 
     def __call__(self, value: Any) -> np.ndarray[Any, Any]:
         if isinstance(value, list | tuple):
-            value = np.asarray(value, dtype=self.dtypes[0])
+            value = self._from_list(value)
         if not isinstance(value, np.ndarray):
             raise DecodeError(f"expected an array, got {type(value).__name__}")
         if value.dtype.str not in self.dtypes and value.dtype.name not in self.dtypes:
@@ -175,13 +188,59 @@ class Array(Check):
             raise DecodeError("array holds NaN or infinity")
         return value
 
+    def _from_list(self, value: list[Any] | tuple[Any, ...]) -> np.ndarray[Any, Any]:
+        fixed = [n for n in self.shape if n is not None]
+        if len(fixed) != len(self.shape) or math.prod(fixed) > MAX_LIST_ELEMENTS:
+            raise DecodeError(
+                f"an array of shape {self.shape} must travel as an array, not as a list"
+            )
+        dtype = np.dtype(self.dtypes[0])
+        flat: list[float | int] = []
+        _flatten(value, tuple(fixed), flat)
+        if dtype.kind == "f":
+            if not all(_is_number(v) for v in flat):
+                raise DecodeError("array list holds a non-number")
+        elif dtype.kind in "iu":
+            info = np.iinfo(dtype)
+            if not all(_is_integer(v) and info.min <= v <= info.max for v in flat):
+                raise DecodeError(f"array list holds a value that is not a {dtype.name}")
+        else:
+            raise DecodeError(f"arrays of {dtype} cannot be given as a list")
+        try:
+            return np.array(flat, dtype=dtype).reshape(fixed)
+        except (ValueError, TypeError, OverflowError) as exc:
+            raise DecodeError(f"array list cannot be converted: {exc}") from None
+
+
+def _is_number(v: Any) -> bool:
+    return type(v) is not bool and isinstance(v, int | float | np.integer | np.floating)
+
+
+def _is_integer(v: Any) -> bool:
+    return type(v) is not bool and isinstance(v, int | np.integer)
+
+
+def _flatten(value: Any, shape: tuple[int, ...], out: list[Any]) -> None:
+    """Append the leaves of a nested list of exactly ``shape`` to ``out``, or raise."""
+    if not isinstance(value, list | tuple):
+        raise DecodeError(f"expected a list of {shape[0]} items, got {type(value).__name__}")
+    if len(value) != shape[0]:
+        raise DecodeError(f"expected a list of {shape[0]} items, got {len(value)}")
+    if len(shape) == 1:
+        out.extend(value)
+        return
+    for item in value:
+        _flatten(item, shape[1:], out)
+
 
 def check_all(checks: Sequence[tuple[str, Check]], values: Sequence[Any]) -> list[Any]:
-    """Run each field's check, naming the field in any error."""
+    """Run each field's check, naming the field in any error; raises only DecodeError."""
     out = []
     for (name, check), value in zip(checks, values, strict=True):
         try:
             out.append(check(value))
         except DecodeError as exc:
             raise DecodeError(f"field {name!r}: {exc}") from None
+        except Exception as exc:  # a check with a bug must not let garbage crash a service
+            raise DecodeError(f"field {name!r}: {type(exc).__name__}: {exc}") from None
     return out

@@ -128,6 +128,10 @@ class Keys:
     def status(self, service: str = "*") -> str:
         return self._k(f"status/{service if service == '*' else check_service_name(service)}")
 
+    def heartbeat(self, service: str = "*") -> str:
+        """Heartbeats of a service whose logic is really processing events (not only alive)."""
+        return self._k(f"heartbeat/{service if service == '*' else check_service_name(service)}")
+
     @property
     def sim_person(self) -> str:
         """The simulated person's torso and lean-back, for the arm simulator."""

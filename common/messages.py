@@ -70,6 +70,8 @@ class Message:
                 checked = check(value)
             except DecodeError as exc:
                 raise DecodeError(f"{cls.__name__}.{name}: {exc}") from None
+            except Exception as exc:  # checks raise only DecodeError; this keeps it so
+                raise DecodeError(f"{cls.__name__}.{name}: {type(exc).__name__}: {exc}") from None
             if checked is not value:
                 object.__setattr__(self, name, checked)
 
@@ -110,6 +112,15 @@ def message_types() -> dict[str, type[Message]]:
 
 def decode_any(payload: bytes, max_bytes: int | None = None) -> Message:
     """Decode a payload of any known kind; raises only DecodeError."""
+    try:
+        return _decode(payload, max_bytes)
+    except DecodeError:
+        raise
+    except Exception as exc:  # a bug in a check must not let garbage crash a service
+        raise DecodeError(f"cannot decode: {type(exc).__name__}: {exc}") from exc
+
+
+def _decode(payload: bytes, max_bytes: int | None) -> Message:
     limit = max_bytes if max_bytes is not None else _LARGEST
     raw = codec.unpack(payload, max_bytes=limit)
     if not isinstance(raw, list) or len(raw) < 2:
@@ -168,12 +179,14 @@ class ChestSample(Message):
 @_message
 class SensorStatus(Message):
     KIND = "sensor_status"
+    VERSION = 2
     seq: Seq
     t: Time
     port: Annotated[str, Text(256)]
     connected: Annotated[bool, Bool()]
     rate_hz: Annotated[float, Real(0.0, 10_000.0)]
     rate_low: Annotated[bool, Bool()]
+    rate_high: Annotated[bool, Bool()]  # above the band: a board that is not what it claims
     samples: Annotated[int, Int()]
     parse_errors: Annotated[dict[str, Scalar], Mapping()]
 
@@ -391,7 +404,10 @@ class SimTruth(Message):
 
 @_message
 class ServiceStatus(Message):
+    """A service's health, every status period. Version 2 added ``handler_errors``."""
+
     KIND = "service_status"
+    VERSION = 2
     seq: Seq
     t: Time
     service: Annotated[str, Text(32)]
@@ -401,7 +417,24 @@ class ServiceStatus(Message):
     published: Annotated[int, Int()]
     dropped_invalid: Annotated[int, Int()]
     dropped_overflow: Annotated[int, Int()]
+    handler_errors: Annotated[int, Int()]  # handlers and timers that raised
     detail: Annotated[dict[str, Scalar], Mapping()]
+
+
+@_message
+class Heartbeat(Message):
+    """Proof that a service's logic is working, not only that its process is alive.
+
+    A service publishes it only after its logic has processed events; ``handled`` is how
+    many so far, so a listener sees both silence and a logic that stopped counting.
+    """
+
+    KIND = "heartbeat"
+    MAX_BYTES = 128
+    seq: Seq
+    t: Time
+    service: Annotated[str, Text(32)]
+    handled: Annotated[int, Int()]
 
 
 @_message

@@ -29,7 +29,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="print decoded messages live, one line each",
         description="Print every message on KEYEXPR, decoded, one line each. A key that does "
         "not start with 'huggiebot/' is taken relative to the robot: 'chest/sample' means "
-        "'huggiebot/<robot>/chest/sample'. Wildcards: '*' one chunk, '**' any.",
+        "'huggiebot/<robot>/chest/sample'. Wildcards: '*' one chunk, '**' any. Invalid "
+        "messages are counted and logged, never printed; a message stamped further than "
+        "[runtime] max_skew_s from this host's clock, which services refuse, is printed "
+        "marked.",
     )
     echo.add_argument("keyexpr", help="key expression, e.g. chest/sample or 'huggiebot/**'")
     echo.add_argument("--count", type=int, default=0, help="exit after this many (0: never)")
@@ -94,7 +97,11 @@ def _echo(settings: ServiceSettings, args: argparse.Namespace) -> int:
 
     def show(msg: Message, concrete: str) -> None:
         nonlocal seen
-        print(format_message(concrete, msg), flush=True)
+        line = format_message(concrete, msg)
+        skew = tool.skew_of(msg)  # a service would refuse it; echo shows it, marked
+        if skew is not None:
+            line += f"  [t is {skew:+.1f} s from this host's clock]"
+        print(line, flush=True)
         seen += 1
         if args.count and seen >= args.count:
             tool.stop()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from types import TracebackType
 
 import zenoh
@@ -15,20 +16,32 @@ class Sender:
     def __init__(self, port: int) -> None:
         self._session = open_session(BusSettings(port=port))
         self._publishers: dict[str, zenoh.Publisher] = {}
+        self._lock = threading.Lock()
         self.seq = 0
 
     def put(self, key: str, msg: Message) -> None:
-        if key not in self._publishers:
-            self._publishers[key] = self._session.declare_publisher(key)
-        self._publishers[key].put(msg.encode())
+        """Safe from several threads (a heartbeat thread beside the test's own puts)."""
+        payload = msg.encode()
+        with self._lock:
+            if key not in self._publishers:
+                self._publishers[key] = self._session.declare_publisher(key)
+            self._publishers[key].put(payload)
+
+    def put_raw(self, key: str, payload: bytes) -> None:
+        """Any bytes on ``key``: garbage, a malformed message, a forged one."""
+        with self._lock:
+            if key not in self._publishers:
+                self._publishers[key] = self._session.declare_publisher(key)
+            self._publishers[key].put(payload)
 
     def token(self, key: str) -> zenoh.LivelinessToken:
         """Hold a liveliness token (as a service would); undeclare it to vanish."""
         return self._session.liveliness().declare_token(key)
 
     def next_seq(self) -> int:
-        self.seq += 1
-        return self.seq
+        with self._lock:
+            self.seq += 1
+            return self.seq
 
     def close(self) -> None:
         for pub in self._publishers.values():

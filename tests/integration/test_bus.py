@@ -160,7 +160,7 @@ def test_typed_subscriber_refuses_oversize_payloads_before_decoding(bus_port: in
         time.sleep(0.5)
         pub.put(b"\x95" + b"x" * 500)
         pub.put(b"garbage")
-        pub.put(ChestSample(seq=1, t=1.0, pressure_pa=100_000.0, mic=3).encode())
+        pub.put(ChestSample(seq=1, t=time.time(), pressure_pa=100_000.0, mic=3).encode())
         wait_until(lambda: got, timeout=5)
         wait_until(lambda: service.counters.dropped_invalid == 2, timeout=5)
         pub.undeclare()
