@@ -10,11 +10,11 @@ from collections import deque
 from dataclasses import dataclass
 
 from common import logs
-from common.config import Source, load, setting
+from common.config import ConfigError, Source, load, setting
 from common.fields import Scalar
 from common.messages import ChestSample, SensorStatus
 from common.runtime import Service, ServiceSettings
-from services.sensor.core import SensorCore
+from services.sensor.core import RateBand, SensorCore
 from services.sensor.protocol import Fault
 from services.sensor.serial_source import BAUD, SerialLines
 
@@ -28,6 +28,16 @@ class SensorSettings:
     min_rate_hz: float = setting(
         40.0, "status flags the rate and logs a warning below this (the board sends ~45 Hz)", lo=0
     )
+    max_rate_hz: float = setting(
+        50.0, "status flags the rate and logs a warning above this (the board sends ~45 Hz)", lo=0
+    )
+
+    def __post_init__(self) -> None:
+        if self.max_rate_hz <= self.min_rate_hz:
+            raise ConfigError(
+                f"sensor: max_rate_hz ({self.max_rate_hz:g}) must be above "
+                f"min_rate_hz ({self.min_rate_hz:g})"
+            )
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +52,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--baud", help="serial speed (default 115200)")
     parser.add_argument("--min-rate", dest="min_rate_hz", help="low-rate warning threshold, Hz")
+    parser.add_argument("--max-rate", dest="max_rate_hz", help="high-rate warning threshold, Hz")
 
 
 class SensorShell:
@@ -53,10 +64,10 @@ class SensorShell:
         # Host time for the samples: the monotonic clock, shifted once onto Unix time, so a
         # wall-clock step (NTP) never makes the samples jump while the service runs.
         self._epoch = time.time() - time.monotonic()
-        self.core = SensorCore(min_rate_hz=settings.min_rate_hz)
+        self.core = SensorCore(min_rate_hz=settings.min_rate_hz, max_rate_hz=settings.max_rate_hz)
         self.lock = threading.Lock()
         self.connected = False
-        self.was_low = False
+        self.band: RateBand = "ok"
         self.samples = service.publisher(service.keys.chest_sample, ChestSample)
         self.status = service.publisher(service.keys.chest_status, SensorStatus)
         self.reader = SerialLines(
@@ -75,6 +86,7 @@ class SensorShell:
         return time.monotonic() + self._epoch
 
     def on_line(self, raw: bytes, arrival: float) -> None:
+        self.service.failpoint("serial")
         with self.lock:
             out = self.core.feed(raw, arrival)
         if out is None:
@@ -92,9 +104,14 @@ class SensorShell:
         self.publish_delays.append(self.clock() - arrival)
 
     def detail(self) -> dict[str, Scalar]:
-        """Port state and how long a line takes from the serial read to the bus (p50/p99)."""
+        """Port state, the rate band (low, ok, high: SensorStatus has no flag for high), and
+        how long a line takes from the serial read to the bus (p50/p99)."""
         delays = sorted(self.publish_delays)
-        out: dict[str, Scalar] = {"port": self.settings.port, "connected": self.connected}
+        out: dict[str, Scalar] = {
+            "port": self.settings.port,
+            "connected": self.connected,
+            "rate_band": self.band,
+        }
         if delays:
             out["line_to_publish_p50_ms"] = round(delays[len(delays) // 2] * 1e3, 3)
             out["line_to_publish_p99_ms"] = round(delays[int(len(delays) * 0.99)] * 1e3, 3)
@@ -114,15 +131,23 @@ class SensorShell:
         now = self.clock()
         with self.lock:
             st = self.core.status(now, self.connected)
-        if st.rate_low and not self.was_low:
-            log.warning(
-                "chest board rate %.1f Hz is below %.1f Hz: gestures will be misread",
-                st.rate_hz,
-                self.settings.min_rate_hz,
-            )
-        elif self.was_low and not st.rate_low and self.connected:
-            log.info("chest board rate back to %.1f Hz", st.rate_hz)
-        self.was_low = st.rate_low
+        if st.rate_band != self.band:
+            if st.rate_band == "low":
+                log.warning(
+                    "chest board rate %.1f Hz is below %.1f Hz: gestures will be misread",
+                    st.rate_hz,
+                    self.settings.min_rate_hz,
+                )
+            elif st.rate_band == "high":
+                log.warning(
+                    "chest board rate %.1f Hz is above %.1f Hz: gestures will be misread "
+                    "(is it the right firmware?)",
+                    st.rate_hz,
+                    self.settings.max_rate_hz,
+                )
+            elif self.connected:
+                log.info("chest board rate back to %.1f Hz", st.rate_hz)
+        self.band = st.rate_band
         self.status.put(
             SensorStatus(
                 seq=self.status.next_seq(),
@@ -131,6 +156,7 @@ class SensorShell:
                 connected=self.connected,
                 rate_hz=st.rate_hz,
                 rate_low=st.rate_low,
+                rate_high=st.rate_high,
                 samples=st.samples,
                 parse_errors={**st.faults, "board_resets": st.resets},
             )
@@ -139,7 +165,9 @@ class SensorShell:
 
 def run(args: argparse.Namespace, source: Source) -> int:
     overrides = {
-        k: getattr(args, k) for k in ("port", "baud", "min_rate_hz") if getattr(args, k, None)
+        k: getattr(args, k)
+        for k in ("port", "baud", "min_rate_hz", "max_rate_hz")
+        if getattr(args, k, None)
     }
     source = source.with_section("sensor", overrides)
     settings = ServiceSettings.load(source)

@@ -6,6 +6,9 @@ Pure: no bus, no camera, no clock — time is the frame's ``t``. One call per fr
     result = core.process(frame)          # FrameResult, or a Rejected frame
     msg = result.observation.message(seq)
 
+(``process(frame, now=time.time())`` also refuses frames stamped further than
+``max_clock_skew_s`` from that wall clock; see ordering.py for how frame times are judged.)
+
 Steps: check the frame, segment people (segment.py), estimate each one's height by Eq. 1
 (height.py), track them and their speed (tracking.py), choose whom to attend to, and report
 that one person: present, distance, 5-sample mean height, speed, approaching, in personal space.
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 
 from common.messages import DepthFrame, UserObservation
 from services.vision.height import height_of
+from services.vision.ordering import FrameOrder, Verdict
 from services.vision.segment import Detection, Intrinsics, Segmenter
 from services.vision.settings import VisionSettings
 from services.vision.tracking import Track, Tracker, attend
@@ -95,10 +99,16 @@ class VisionCore:
         self.segmenter = Segmenter(settings)
         self.tracker = Tracker(settings)
         self.attended: int | None = None
-        self.last_t: float | None = None
+        self.order = FrameOrder(settings.reanchor_frames, settings.max_clock_skew_s)
 
-    def check(self, frame: DepthFrame) -> Rejected | None:
-        """Why this frame cannot be used, or None."""
+    @property
+    def last_t(self) -> float | None:
+        """The newest frame time used."""
+        return self.order.newest
+
+    def check(self, frame: DepthFrame, now: float | None = None) -> Rejected | Verdict:
+        """Why this frame cannot be used, or how its time relates to the frames before it
+        (``now``: the receiver's wall clock, for the skew check; None skips it)."""
         s = self.s
         h, w = frame.depth_mm.shape
         if w < MIN_WIDTH or h < MIN_HEIGHT:
@@ -107,19 +117,25 @@ class VisionCore:
             return Rejected("wrong_size", f"{w}x{h}, expected {s.expect_width}x{s.expect_height}")
         if not (0 <= frame.cx <= w and 0 <= frame.cy <= h) or not 0.5 <= frame.fx / frame.fy <= 2:
             return Rejected("bad_intrinsics", f"c=({frame.cx}, {frame.cy}) for {w}x{h}")
-        if self.last_t is not None and frame.t <= self.last_t:
+        verdict = self.order.check(frame.t, now)
+        if verdict == "clock_skew":
+            return Rejected("clock_skew", f"t={frame.t} is {frame.t - (now or 0.0):+.1f} s off")
+        if verdict == "out_of_order":
             return Rejected("out_of_order", f"t={frame.t} is not after {self.last_t}")
-        return None
+        return verdict
 
-    def process(self, frame: DepthFrame) -> FrameResult | Rejected:
-        rejected = self.check(frame)
-        if rejected is not None:
-            return rejected
+    def process(self, frame: DepthFrame, now: float | None = None) -> FrameResult | Rejected:
+        verdict = self.check(frame, now)
+        if isinstance(verdict, Rejected):
+            return verdict
         k = intrinsics_of(frame)
         seg = self.segmenter.segment(frame.depth_mm, k)
         if seg.garbage:
             return Rejected("garbage", f"{seg.jump_share:.0%} of neighbouring depths jump")
-        self.last_t = frame.t
+        if verdict == "reanchor":  # a new time line: the tracks' times belong to the old one
+            self.tracker.clear()
+            self.attended = None
+        self.order.use(frame.t, verdict)
         s = self.s
         heights = tuple(
             height_of(d, k, s.camera_height_m, s.alpha, s.head_depth_offset_m)

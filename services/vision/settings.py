@@ -76,3 +76,12 @@ class VisionSettings:
     threads: int = setting(1, "OpenCV threads (the robot's PC is shared)", lo=1, hi=64)
     expect_width: int = setting(0, "drop frames of another width (0: any)", lo=0)
     expect_height: int = setting(0, "drop frames of another height (0: any)", lo=0)
+    max_clock_skew_s: float = setting(
+        30.0,
+        "drop frames stamped further than this from this machine's clock (0: off; a recording "
+        "played with source=bag is never checked)",
+        lo=0.0,
+    )
+    reanchor_frames: int = setting(
+        5, "this many frames in a row older than the newest, in order, start a new time line", lo=1
+    )

@@ -4,9 +4,10 @@ vision/preview.
 The camera (or the bus) leaves each frame in a one-frame mailbox; one processing thread takes
 the newest, runs the core and publishes, so vision never falls behind the camera: frames that
 arrive while one is being processed replace each other and are counted as skipped. A frame the
-core refuses (too small, wrong size, nonsense intrinsics, out of order, garbage) is dropped and
-counted by reason; undecodable ones are dropped and counted by the runtime. Neither stops the
-service.
+core refuses (too small, wrong size, nonsense intrinsics, stamped too far from this machine's
+clock, out of order, garbage) is dropped and counted by reason; undecodable ones are dropped
+and counted by the runtime. Neither stops the service. The clock check is off for a recording
+(``source = "bag"``), whose frames carry the times they were recorded at.
 """
 
 from __future__ import annotations
@@ -94,7 +95,9 @@ class VisionShell:
         self.processed = 0
         self.delays: deque[float] = deque(maxlen=2000)
         self.process_s: deque[float] = deque(maxlen=2000)
-        self.next_preview_t = 0.0
+        self.last_preview_t: float | None = None
+        self.check_skew = settings.source != "bag" and settings.max_clock_skew_s > 0
+        self.reanchors = 0
         self._stop: threading.Event | None = None
         source.start(self.on_frame)
         service.thread(self.feed, name="camera")
@@ -122,6 +125,7 @@ class VisionShell:
 
     def work(self, stop: threading.Event) -> None:
         while not stop.is_set():
+            self.service.failpoint("vision")
             item = self.mailbox.take(TAKE_TIMEOUT_S)
             if item is None:
                 continue
@@ -136,7 +140,16 @@ class VisionShell:
 
     def handle(self, frame: DepthFrame, arrival: float) -> None:
         started = time.monotonic()
-        result = self.core.process(frame)
+        result = self.core.process(frame, time.time() if self.check_skew else None)
+        if self.core.order.reanchors != self.reanchors:
+            self.reanchors = self.core.order.reanchors
+            log.warning(
+                "frame times went back for %d frames in a row: following the new time line "
+                "from t=%.3f (%d so far)",
+                self.settings.reanchor_frames,
+                frame.t,
+                self.reanchors,
+            )
         if isinstance(result, Rejected):
             self.rejected[result.reason] += 1
             n = self.rejected[result.reason]
@@ -152,9 +165,10 @@ class VisionShell:
 
     def _maybe_preview(self, frame: DepthFrame, result: FrameResult) -> None:
         hz = self.settings.preview_hz
-        if hz <= 0 or frame.t < self.next_preview_t:
-            return
-        self.next_preview_t = frame.t + 1.0 / hz  # at most hz a second, on message time
+        last = self.last_preview_t
+        if hz <= 0 or (last is not None and last <= frame.t < last + 1.0 / hz):
+            return  # at most hz a second on message time (a time line gone back starts again)
+        self.last_preview_t = frame.t
         img = preview.draw(frame, result, self.settings.preview_width, self.settings.max_depth_m)
         self.previews.put(
             preview.encode(img, self.previews.next_seq(), frame.t, self.settings.preview_quality)
@@ -167,6 +181,7 @@ class VisionShell:
             "processed": self.processed,
             "skipped": self.mailbox.skipped,
             "errors": self.errors,
+            "reanchors": self.reanchors,
             **{f"rejected_{k}": v for k, v in sorted(self.rejected.items())},
             **self.source.stats(),
         }

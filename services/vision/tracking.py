@@ -63,6 +63,10 @@ class Tracker:
         self.tracks: list[Track] = []
         self._next_id = 1
 
+    def clear(self) -> None:
+        """Forget every track (time went back); ids keep counting, never reused."""
+        self.tracks = []
+
     def update(
         self, t: float, detections: tuple[Detection, ...], heights: list[float | None]
     ) -> None:

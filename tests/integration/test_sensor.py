@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from common.keys import Keys
-from common.messages import ChestSample, SensorStatus
+from common.messages import ChestSample, SensorStatus, ServiceStatus
 from sim.chestboard import FakeChestBoard, Sent
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, wait_until
@@ -130,6 +130,23 @@ def test_a_low_rate_is_flagged_within_three_seconds(
         low = status.snapshot()[-1]
         assert 15 < low.rate_hz < 40
         procs.started[0].wait_for_output("below 40.0 Hz", timeout=2)
+
+
+def test_a_high_rate_is_flagged_in_the_status_detail(
+    procs: Procs, board: FakeChestBoard, bus_port: int
+) -> None:
+    """SensorStatus has no high-rate flag: the band is in the service status's detail."""
+    with (
+        Probe(bus_port, KEYS.chest_status, SensorStatus) as chest,
+        Probe(bus_port, KEYS.status("sensor"), ServiceStatus) as status,
+    ):
+        start_sensor(procs, board)
+        wait_until(lambda: any(s.detail.get("rate_band") == "ok" for s in status.snapshot()), 10)
+        board.set_rate(90.0)
+        wait_until(lambda: status.snapshot()[-1].detail.get("rate_band") == "high", timeout=4.5)
+        procs.started[0].wait_for_output("above 50.0 Hz", timeout=2)
+        last = chest.snapshot()[-1]
+        assert last.rate_hz > 50 and not last.rate_low
 
 
 def test_an_absent_port_is_retried_and_reported(

@@ -28,13 +28,14 @@ WALK_STARTS_S = 1.0
 
 
 class Camera:
-    """The test's end of camera/depth: scenario frames stamped with a clock it advances."""
+    """The test's end of camera/depth: scenario frames stamped with a clock it advances, from
+    the wall clock at start (vision refuses frames more than 30 s off its own clock)."""
 
     def __init__(self, port: int, sim: CameraSim) -> None:
         self.sim = sim
         self.session = open_session(BusSettings(port=port))
         self.pub = self.session.declare_publisher(KEYS.camera_depth)
-        self.t = 1_000_000.0
+        self.t = time.time()
         self.seq = 0
         self.standing = sim.depth_m(0.0)
 
@@ -88,7 +89,10 @@ def test_vision_follows_a_walk_in_and_survives_bad_frames(procs: Procs, bus_port
         Probe(bus_port, KEYS.status("vision"), ServiceStatus) as status,
         Camera(bus_port, sim) as cam,
     ):
-        vision = procs.huggiebot("vision", name="vision")
+        # the runtime's own clock window off, so the frame from the future below reaches
+        # the vision core, whose clock check (max_clock_skew_s) is the one tested here
+        no_window = {"HUGGIEBOT_RUNTIME_MAX_SKEW_S": "0"}
+        vision = procs.huggiebot("vision", name="vision", env=no_window)
         vision.wait_for_output("reading bus", timeout=20)
         assert not wait_for_services(cam.session, KEYS, ["vision"], timeout_s=10)
         deadline = time.monotonic() + 10
@@ -124,6 +128,16 @@ def test_vision_follows_a_walk_in_and_survives_bad_frames(procs: Procs, bus_port
             ),
             timeout=5,
         )
+
+        # One frame from the far future is refused, and does not stop the frames after it.
+        future = cam.t
+        cam.t = 9e10  # what one bad clock once stamped
+        cam.send()
+        cam.t = future
+        after = [cam.send() for _ in range(3)]
+        wait_until(lambda: answered(users, after[-1]), timeout=5)
+        wait_until(lambda: rejected(status, "clock_skew") == 1, timeout=3)
+        assert not any(o.t > 1e10 for o in users.snapshot())
 
         # A burst faster than real time: the newest frame is still the one answered.
         for _ in range(30):
