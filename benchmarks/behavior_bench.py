@@ -34,7 +34,7 @@ import zenoh
 
 from benchmarks._common import machine, pct
 from common.bus import open_session
-from common.config import BusSettings
+from common.config import BusSettings, RuntimeSettings
 from common.keys import Keys
 from common.logs import ConsoleFormatter
 from common.messages import (
@@ -102,17 +102,17 @@ class Driver:
         self.seq += 1
         return self.seq
 
-    def user(self, t: float, approaching: bool) -> None:
+    def user(self, t: float, approaching: bool, present: bool = True) -> None:
         m = UserObservation(
             seq=self.next(),
             t=t,
-            present=True,
-            track_id=1,
-            distance_m=1.0,
-            height_m=1.7,
+            present=present,
+            track_id=1 if present else -1,
+            distance_m=1.0 if present else None,
+            height_m=1.7 if present else None,
             speed_mps=0.3,
             approaching=approaching,
-            in_personal_space=True,
+            in_personal_space=present,
             bbox=(0, 0, 100, 400),
         )
         self.put(KEYS.vision_user, m)
@@ -135,6 +135,7 @@ class Driver:
         while self.phase != "inviting":  # until the two processes have met
             if time.monotonic() > deadline:
                 raise RuntimeError("the behavior shell never invited")
+            self.user(t0, False, present=False)  # it invites once it has seen its space empty
             self.user(t0, False)
             time.sleep(0.05)
         self.user(t0 + 0.1, False)
@@ -194,7 +195,10 @@ def drive(port: int, events: int, rate: float) -> None:
 
 
 def start_service(port: int) -> tuple[Service, TimedShell, threading.Thread]:
-    settings = ServiceSettings(bus=BusSettings(robot="bench", port=port))
+    # The gestures' message times run far ahead of this host's clock (3 s each, 250 a second).
+    settings = ServiceSettings(
+        bus=BusSettings(robot="bench", port=port), runtime=RuntimeSettings(max_skew_s=0.0)
+    )
     service = Service("behavior", settings)
     prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), speak="log"))
     shell = TimedShell(service, prepared, Speaker("log"))
@@ -235,6 +239,7 @@ def core_figures(events: int) -> list[float]:
     b = core.Behavior(eq3.load_model(), core.BehaviorSettings(), seed=1)
     for setup in (
         core.ServicesReady(0.0),
+        core.UserGone(0.5),
         core.UserSeen(1.0, True, 1.0, 1.7, False, True),
         core.UserSeen(1.1, True, 1.0, 1.7, False, True),
         core.UserSeen(1.2, True, 1.0, 1.7, True, True),

@@ -10,8 +10,16 @@
     HUGGING --squeeze answered by squeeze--> SQUEEZING --hold detected--> HUGGING
     HUGGING --1.5 s of hold--> proactive gesture (ROBOT_GESTURE) or nothing (drawn hold)
     any --contact off (held through a short re-grip) / arms let go (torque)--> release at once
-    RELEASING --arms released--> IDLE, which invites again only once the user has left
-    any --needed service lost / arm fault--> FAULT (releasing first if holding) --ready--> IDLE
+    RELEASING --arms released / at rest--> IDLE, which invites again only once the user has left
+    RELEASING --no answer within release_ack_timeout_s--> FAULT (release re-sent meanwhile)
+    any --needed service lost / arm fault--> FAULT (release sent) --cause gone--> IDLE (rest sent)
+
+The safe state is arms open, so a release is never fire-and-forget: RELEASING re-sends it every
+``release_retry_s`` until the arms answer (``released`` or ``at_rest``), and enters FAULT
+(``release_unacknowledged``) if they stay silent; FAULT re-sends it every ``fault_retry_s``
+until the arms report ``at_rest``, and is left (sending ``rest``) once every needed service is
+alive, no arm fault is outstanding and ``fault_hold_s`` has passed. A fresh machine, like one
+after a release or a fault, invites nobody until its personal space has been seen empty.
 
 Wizard-of-Oz mode (``BehaviorSettings.wizard``, the elicitation study's setup): gestures are
 still received but never answered by a draw; an operator's :class:`WizardTrigger` asks for the
@@ -24,8 +32,10 @@ n uses ``random.Random(f"{seed}:{n}")``, so a run is reproducible from the seed 
 
 Staleness is judged here, from message times: during a hug every perception message (gesture
 or contact) refreshes ``last_input_t``; any later event (normally a :class:`Tick`) finding it
-older than ``stale_after_s`` releases. The shell may also send :class:`StaleInput` for what it
-alone can see (e.g. the chest sample rate), which releases as well.
+older than ``stale_after_s`` releases. Every service's 1 Hz status (:class:`StatusSeen`) is
+remembered for the services in ``hold_needs``; in every holding phase (closing included) one
+of them silent for more than ``status_stale_s`` releases. The shell may also send
+:class:`StaleInput` for what it alone can see (e.g. the chest sample rate), which releases too.
 """
 
 from __future__ import annotations
@@ -42,6 +52,11 @@ from services.behavior import eq3
 from services.behavior.eq3 import HOLD, SQUEEZE, Gesture, ResponseModel
 
 INVITE_TEXT: Final = "Can I have a hug, please?"
+RELEASE_UNACKNOWLEDGED: Final = "release_unacknowledged"
+"""The FAULT reason when the arms never answered a release (the shell logs it at ERROR)."""
+ARMS_SERVICE: Final = "arms"
+"""The service that sends the ArmEvents; losing it forgets its arm fault (a new one reports its
+own), so a restarted arms process that starts at rest cannot hold FAULT forever."""
 
 
 class Phase(enum.StrEnum):
@@ -69,7 +84,12 @@ IN_HUG: Final = frozenset({Phase.HUGGING, Phase.ROBOT_GESTURE, Phase.SQUEEZING})
 
 @dataclass(frozen=True)
 class BehaviorSettings:
-    """Timings and the beyond-the-paper safeguards; ``BehaviorSettings.paper()`` is v3.0 exactly.
+    """Timings, the beyond-the-paper conveniences and the safety rules.
+
+    ``BehaviorSettings.paper()`` is v3.0 as published for the conveniences (re-grip guard,
+    invitation and contact timeouts, perception staleness); the safety rules below (release
+    retries, the way out of FAULT, the closing timeout, status staleness) are not conveniences
+    and stay on in paper mode too: v3.0 had no answer to these failures at all.
 
     regrip_guard_s: a contact-off shorter than this does not release (paper §10 future work:
         "if the pressure decreases and increases again quickly, the robot should not release").
@@ -86,6 +106,23 @@ class BehaviorSettings:
         is there to hug). None = wait forever.
     wizard: Wizard-of-Oz mode: no automatic responses (no draws, no proactive gestures); an
         operator's WizardTrigger chooses them.
+
+    Safety rules (message time, checked on Ticks where noted):
+    closing_timeout_s: no ``closed`` from the arms this long after the embrace began → release
+        (closing takes about 5-8 s in simulation; 20 s leaves room for slow, careful arms).
+    release_retry_s: in RELEASING, re-send the release this often (Ticks) until answered.
+    release_ack_timeout_s: no ``released``/``at_rest`` this long after the release → FAULT
+        (``release_unacknowledged``).
+    fault_retry_s: in FAULT, re-send the release this often (Ticks) until ``at_rest``.
+    fault_hold_s: FAULT lasts at least this long, so a flapping cause cannot bounce the robot
+        between FAULT and IDLE at Tick rate.
+    status_stale_s: while holding, a service of ``hold_needs`` whose status (1 Hz) was seen and
+        then stays silent longer than this releases (``stale:<service>``): its worker may be
+        frozen even though its liveliness token lives on. Also: no invitation while one is silent.
+    heartbeat_stale_s: the same for a ``hold_needs`` service's Heartbeat, for those that send
+        one: perception does (10 Hz while it classifies chest samples), so a frozen perception
+        or a silent chest board is let go of within half a second, baseline taken or not.
+    hold_needs: the services whose statuses (and heartbeats) are watched that way.
     """
 
     ignore_s: float = 2.5
@@ -98,20 +135,43 @@ class BehaviorSettings:
     stale_after_s: float | None = 1.0
     contact_timeout_s: float | None = 10.0
     wizard: bool = False
+    closing_timeout_s: float = 20.0
+    release_retry_s: float = 0.5
+    release_ack_timeout_s: float = 3.0
+    fault_retry_s: float = 1.0
+    fault_hold_s: float = 1.0
+    status_stale_s: float = 2.5
+    heartbeat_stale_s: float = 0.5
+    hold_needs: tuple[str, ...] = ("sensor", "perception", "arms")
 
     def __post_init__(self) -> None:
-        for name in ("ignore_s", "proactive_hold_s", "regrip_guard_s"):
+        for name in ("ignore_s", "proactive_hold_s", "regrip_guard_s", "fault_hold_s"):
             _check_duration(name, getattr(self, name))
         for name in ("invite_timeout_s", "stale_after_s", "contact_timeout_s"):
             value = getattr(self, name)
             if value is not None:
                 _check_duration(name, value)
+        for name in (
+            "closing_timeout_s",
+            "release_retry_s",
+            "release_ack_timeout_s",
+            "fault_retry_s",
+            "status_stale_s",
+            "heartbeat_stale_s",
+        ):
+            value = getattr(self, name)
+            _check_duration(name, value)
+            if value == 0:
+                raise ValueError(f"{name}: a safety rule cannot be turned off (0)")
         if self.height_samples < 1:
             raise ValueError(f"height_samples: {self.height_samples} must be at least 1")
 
     @classmethod
     def paper(cls) -> BehaviorSettings:
-        """HuggieBot 3.0 as published: no guard, no timeouts, no staleness check."""
+        """HuggieBot 3.0 as published: no guard, no timeouts, no perception staleness check.
+
+        The safety rules (release retries, leaving FAULT, closing timeout, status staleness)
+        keep their defaults: they are safety, not conveniences."""
         return cls(
             regrip_guard_s=0.0,
             invite_timeout_s=None,
@@ -206,6 +266,24 @@ class StaleInput:
     which: str
 
 
+@dataclass(frozen=True)
+class StatusSeen:
+    """A service's ServiceStatus arrived: its worker still runs (every service sends one a
+    second, from the worker that also handles its messages)."""
+
+    t: float
+    service: str
+
+
+@dataclass(frozen=True)
+class HeartbeatSeen:
+    """A service's Heartbeat arrived: its logic processed data just now (perception sends one
+    at up to 10 Hz while it classifies chest samples, so it also proves the chest streams)."""
+
+    t: float
+    service: str
+
+
 WizardAction = Literal["rub", "pat", "squeeze", "squeeze_start", "squeeze_stop", "release"]
 WIZARD_ACTIONS: Final[tuple[WizardAction, ...]] = (
     "rub",
@@ -238,6 +316,8 @@ Event = (
     | ArmEvent
     | Tick
     | StaleInput
+    | StatusSeen
+    | HeartbeatSeen
     | WizardTrigger
 )
 
@@ -307,7 +387,14 @@ Command = ArmCommand | Say | StateChanged | Decision | Refused
 
 @dataclass(frozen=True)
 class BehaviorState:
-    """Everything the machine knows; a value, replaced on every step."""
+    """Everything the machine knows; a value, replaced on every step.
+
+    ``await_user_leave`` starts true: a behavior that (re)starts must not invite the person it
+    may just have released until its personal space has been seen empty once. ``release_sent``
+    is when an outstanding release was last sent (None: none outstanding), ``release_retries``
+    how often it was re-sent. ``status_seen`` holds (service, last status time) for
+    ``hold_needs``. ``arms_ok`` is false from an arm ``fault`` until the arms report ``at_rest``.
+    """
 
     model: ResponseModel = field(repr=False)
     settings: BehaviorSettings = field(repr=False)
@@ -316,9 +403,10 @@ class BehaviorState:
     phase: Phase = Phase.IDLE
     since: float = 0.0
     ready: bool = False
+    arms_ok: bool = True
     user_in_space: bool = False
     user_approaching: bool = False
-    await_user_leave: bool = False
+    await_user_leave: bool = True
     heights: tuple[float, ...] = ()
     contact: bool = False
     baseline: bool = False
@@ -328,6 +416,11 @@ class BehaviorState:
     gesture: Gesture | None = None
     hold_since: float | None = None
     last_action: Gesture = HOLD
+    release_sent: float | None = None
+    release_retries: int = 0
+    release_reason: str = ""
+    status_seen: tuple[tuple[str, float], ...] = ()
+    heartbeat_seen: tuple[tuple[str, float], ...] = ()
 
 
 def initial_state(
@@ -336,7 +429,7 @@ def initial_state(
     seed: int = 0,
     t: float = 0.0,
 ) -> BehaviorState:
-    """Idle, waiting for ServicesReady."""
+    """Idle, waiting for ServicesReady and for its personal space to be seen empty once."""
     return BehaviorState(model=model, settings=settings or BehaviorSettings(), seed=seed, since=t)
 
 
@@ -358,7 +451,8 @@ def _dispatch(state: BehaviorState, event: Event) -> Out:
         case ServicesReady(t=t):
             return _on_ready(state, t)
         case ServiceLost(t=t, name=name):
-            return _fault(replace(state, ready=False), t, f"service_lost:{name}")
+            state = replace(state, ready=False, arms_ok=state.arms_ok or name == ARMS_SERVICE)
+            return _fault(state, t, f"service_lost:{name}")
         case UserSeen():
             return _on_user(state, event)
         case UserGone(t=t):
@@ -375,15 +469,44 @@ def _dispatch(state: BehaviorState, event: Event) -> Out:
             return _on_stale(state, t, which)
         case WizardTrigger():
             return _on_wizard(state, event)
-        case Tick():
-            return state, []
+        case Tick(t=t):
+            return _on_tick(state, t)
+        case StatusSeen() | HeartbeatSeen():
+            return state, []  # noted before the timers ran (_note_input)
 
 
 def _note_input(state: BehaviorState, event: Event) -> BehaviorState:
-    """A perception message during a hug proves perception (and the chest behind it) alive."""
+    """A perception message during a hug proves perception (and the chest behind it) alive;
+    a status proves its service's worker alive, at the status's own time."""
+    if isinstance(event, StatusSeen):
+        return _note_status(state, event)
+    if isinstance(event, HeartbeatSeen):
+        seen = dict(state.heartbeat_seen)
+        seen[event.service] = event.t
+        return replace(state, heartbeat_seen=tuple(sorted(seen.items())))
     if state.phase in IN_HUG and isinstance(event, GestureDetected | ContactOn | ContactOff):
         return replace(state, last_input_t=event.t)
     return state
+
+
+def _note_status(state: BehaviorState, ev: StatusSeen) -> BehaviorState:
+    if ev.service not in state.settings.hold_needs:
+        return state
+    seen = dict(state.status_seen)
+    seen[ev.service] = ev.t  # the latest one, not the largest t: one bad stamp cannot linger
+    return replace(state, status_seen=tuple(sorted(seen.items())))
+
+
+def silent_services(state: BehaviorState, t: float) -> tuple[str, ...]:
+    """The services of ``hold_needs`` seen once and silent since: their status for more than
+    ``status_stale_s``, or their heartbeat (those that send one) for ``heartbeat_stale_s``."""
+    out = []
+    for seen, limit in (
+        (dict(state.status_seen), state.settings.status_stale_s),
+        (dict(state.heartbeat_seen), state.settings.heartbeat_stale_s),
+    ):
+        out += [n for n in state.settings.hold_needs if n in seen and t > seen[n] + limit]
+    return tuple(dict.fromkeys(out))
 
 
 # ----------------------------------------------------------------------------------- timers
@@ -391,7 +514,15 @@ def _note_input(state: BehaviorState, event: Event) -> BehaviorState:
 
 def _advance(state: BehaviorState, t: float) -> Out:
     out: list[Command] = []
-    for rule in (_regrip_expiry, _stale_expiry, _window_expiry, _invite_expiry, _contact_expiry):
+    for rule in (
+        _regrip_expiry,
+        _stale_expiry,
+        _status_expiry,
+        _closing_expiry,
+        _window_expiry,
+        _invite_expiry,
+        _contact_expiry,
+    ):
         state, cmds = rule(state, t)
         out += cmds
     return state, out
@@ -408,6 +539,25 @@ def _stale_expiry(state: BehaviorState, t: float) -> Out:
     limit, last = state.settings.stale_after_s, state.last_input_t
     if state.phase in IN_HUG and limit is not None and last is not None and t > last + limit:
         return _release(state, t, "stale:perception")
+    return state, []
+
+
+def _status_expiry(state: BehaviorState, t: float) -> Out:
+    """A needed service's status went silent: let go (or lower an invitation: nobody can be
+    hugged safely now)."""
+    if state.phase not in HOLDING and state.phase is not Phase.INVITING:
+        return state, []
+    silent = silent_services(state, t)
+    if not silent:
+        return state, []
+    if state.phase is Phase.INVITING:
+        return _end_invite(state, t, f"stale:{silent[0]}")
+    return _release(state, t, f"stale:{silent[0]}")
+
+
+def _closing_expiry(state: BehaviorState, t: float) -> Out:
+    if state.phase is Phase.CLOSING and t >= state.since + state.settings.closing_timeout_s:
+        return _release(state, t, "closing_timeout")
     return state, []
 
 
@@ -459,28 +609,63 @@ def _clear_hug(state: BehaviorState) -> BehaviorState:
 
 
 def _release(state: BehaviorState, t: float, reason: str) -> Out:
-    """Open the arms now, whatever the robot is doing; idempotent in every phase."""
+    """Open the arms now, whatever the robot is doing; idempotent in every phase. From a
+    holding phase or an invitation it waits, re-sending, for the arms' answer (RELEASING)."""
     cmds: list[Command] = [ArmCommand(t, "release", {"reason": reason})]
     state = _clear_hug(state)
-    if state.phase in (Phase.IDLE, Phase.RELEASING, Phase.FAULT):
+    if state.phase is Phase.IDLE:
         return state, cmds
-    state, changed = _goto(replace(state, await_user_leave=True), Phase.RELEASING, t, reason)
+    if state.phase is Phase.RELEASING:
+        return replace(state, release_sent=t), cmds
+    if state.phase is Phase.FAULT:
+        pending = state.release_sent is not None
+        return replace(state, release_sent=t if pending else None), cmds
+    state = _pending_release(replace(state, await_user_leave=True), t, reason)
+    state, changed = _goto(state, Phase.RELEASING, t, reason)
     return state, cmds + changed
+
+
+def _pending_release(state: BehaviorState, t: float, reason: str) -> BehaviorState:
+    return replace(state, release_sent=t, release_retries=0, release_reason=reason)
+
+
+def _resend_release(state: BehaviorState, t: float) -> Out:
+    n = state.release_retries + 1
+    cmd = ArmCommand(t, "release", {"reason": state.release_reason, "retry": n})
+    return replace(state, release_sent=t, release_retries=n), [cmd]
+
+
+def _no_pending_release(state: BehaviorState) -> BehaviorState:
+    return replace(state, release_sent=None, release_retries=0, release_reason="")
 
 
 def _fault(state: BehaviorState, t: float, reason: str) -> Out:
-    """Safe stop: release anyone held (or lower an invitation), then wait for ServicesReady."""
+    """Safe stop: release, whatever the phase (the arms accept it in every phase, and it is
+    idempotent), keep re-sending until the arms are at rest, and invite nobody who is still
+    close. Left on a Tick once the cause is gone (:func:`_on_tick`)."""
     if state.phase is Phase.FAULT:
         return state, []
-    cmds: list[Command] = []
-    if state.phase in HOLDING or state.phase is Phase.RELEASING:
-        cmds.append(ArmCommand(t, "release", {"reason": reason}))
-    elif state.phase is Phase.INVITING:
-        cmds.append(ArmCommand(t, "rest", {"reason": reason}))
-    engaged = state.phase is not Phase.IDLE
-    state = replace(_clear_hug(state), await_user_leave=state.await_user_leave or engaged)
+    state = _pending_release(replace(_clear_hug(state), await_user_leave=True), t, reason)
     state, changed = _goto(state, Phase.FAULT, t, reason)
-    return state, cmds + changed
+    return state, [ArmCommand(t, "release", {"reason": reason}), *changed]
+
+
+def _on_tick(state: BehaviorState, t: float) -> Out:
+    """Time-driven retries and the way out of FAULT (message time: replays behave the same)."""
+    s = state.settings
+    if state.phase is Phase.RELEASING:
+        if t >= state.since + s.release_ack_timeout_s:
+            # Silent arms are as suspect as faulted ones: only at_rest ends this fault.
+            return _fault(replace(state, arms_ok=False), t, RELEASE_UNACKNOWLEDGED)
+        if state.release_sent is not None and t >= state.release_sent + s.release_retry_s:
+            return _resend_release(state, t)
+    elif state.phase is Phase.FAULT:
+        if state.ready and state.arms_ok and t >= state.since + s.fault_hold_s:
+            state, changed = _goto(_no_pending_release(state), Phase.IDLE, t, "fault_cleared")
+            return state, [ArmCommand(t, "rest", {"reason": "fault_cleared"}), *changed]
+        if state.release_sent is not None and t >= state.release_sent + s.fault_retry_s:
+            return _resend_release(state, t)
+    return state, []
 
 
 def _end_invite(state: BehaviorState, t: float, reason: str) -> Out:
@@ -493,12 +678,8 @@ def _end_invite(state: BehaviorState, t: float, reason: str) -> Out:
 
 
 def _on_ready(state: BehaviorState, t: float) -> Out:
-    state = replace(state, ready=True)
-    changed: list[Command] = []
-    if state.phase is Phase.FAULT:
-        state, changed = _goto(state, Phase.IDLE, t, "services_ready")
-    state, invited = _maybe_invite(state, t)
-    return state, changed + invited
+    """Readiness is a flag; FAULT is left on a Tick (:func:`_on_tick`), never here."""
+    return _maybe_invite(replace(state, ready=True), t)
 
 
 def _on_user(state: BehaviorState, ev: UserSeen) -> Out:
@@ -538,6 +719,7 @@ def _maybe_invite(state: BehaviorState, t: float) -> Out:
         and state.ready
         and state.user_in_space
         and not state.await_user_leave
+        and not silent_services(state, t)
     ):
         return state, []
     # Consent is the user starting to walk in after the question, not walking in already.
@@ -593,10 +775,10 @@ def _on_arm(state: BehaviorState, ev: ArmEvent) -> Out:
     match ev.kind:
         case "released":
             return _arms_released(state, t, str(ev.detail.get("reason", "arm")))
-        case "at_rest" if state.phase is Phase.RELEASING:
-            return _opened(state, t, "arms_at_rest", [])
+        case "at_rest":
+            return _at_rest(replace(state, arms_ok=True), t)
         case "fault":
-            return _fault(state, t, "arm_fault")
+            return _arm_fault(replace(state, arms_ok=False), t)
         case "refused":
             return _arm_refused(state, t)
         case "closed" if state.phase is Phase.CLOSING:
@@ -619,8 +801,27 @@ def _arms_released(state: BehaviorState, t: float, reason: str) -> Out:
     return _opened(state, t, f"released:{reason}", cmds)
 
 
+def _at_rest(state: BehaviorState, t: float) -> Out:
+    if state.phase is Phase.RELEASING:
+        return _opened(state, t, "arms_at_rest", [])
+    if state.phase is Phase.FAULT:
+        return _no_pending_release(state), []  # open and down: no more retries needed
+    return state, []
+
+
+def _arm_fault(state: BehaviorState, t: float) -> Out:
+    """An arm fault; already in FAULT, release again until the arms report at_rest (a
+    faulted arm parks until it gets a release or a rest)."""
+    if state.phase is not Phase.FAULT:
+        return _fault(state, t, "arm_fault")
+    if state.release_sent is not None:
+        return state, []
+    state = _pending_release(state, t, "arm_fault")
+    return state, [ArmCommand(t, "release", {"reason": "arm_fault"})]
+
+
 def _opened(state: BehaviorState, t: float, reason: str, cmds: list[Command]) -> Out:
-    state = replace(_clear_hug(state), await_user_leave=True)
+    state = replace(_no_pending_release(_clear_hug(state)), await_user_leave=True)
     state, changed = _goto(state, Phase.IDLE, t, reason)
     return state, cmds + changed
 

@@ -82,6 +82,8 @@ def chest_problem(m: msg.SensorStatus) -> str | None:
         return f"chest board disconnected ({m.port})"
     if m.rate_low:
         return f"chest sample rate low ({m.rate_hz:.1f} Hz)"
+    if m.rate_high:
+        return f"chest sample rate high ({m.rate_hz:.1f} Hz): not the board it claims to be"
     return None
 
 
@@ -130,20 +132,53 @@ class MessageClock:
     """'Now' in message time: the latest message time plus the monotonic time since it came.
 
     ``start_t`` is the wall clock at start and ``start_mono`` the monotonic reading then.
+
+    A message moves the clock ahead at most to what the clock reads when it arrives plus
+    ``max_ahead_s`` (latency, other hosts' clocks); one stamped further ahead is refused, so
+    one bad clock (a SensorStatus at t = 9e10 once pushed every timer past its deadline, for
+    good) cannot poison it. ``agree`` such messages in a row, in order and as far apart as the
+    monotonic time between them allows, are a real new time line (the host was suspended, a
+    replay skipped a long silence) and move the clock there. A replay played fast is followed
+    message by message: each is only a little ahead of the one before.
     """
 
     start_t: float
     start_mono: float
+    max_ahead_s: float = field(default=5.0, kw_only=True)
+    agree: int = field(default=3, kw_only=True)
+    refused: int = field(init=False, default=0)
+    reanchors: int = field(init=False, default=0)
     _base_t: float = field(init=False)
     _base_mono: float = field(init=False)
     _latest: float | None = field(init=False, default=None)
     _last_now: float | None = field(init=False, default=None)
+    _ahead: int = field(init=False, default=0)  # messages refused in a row, in order
+    _ahead_last: tuple[float, float] | None = field(init=False, default=None)  # (t, mono)
 
     def __post_init__(self) -> None:
         self._base_t, self._base_mono = self.start_t, self.start_mono
 
-    def observe(self, t: float, mono: float) -> None:
-        """A message stamped ``t`` arrived at monotonic time ``mono``."""
+    def observe(self, t: float, mono: float) -> bool:
+        """A message stamped ``t`` arrived at monotonic time ``mono``; False when its time is
+        refused as too far ahead (the message's own ``t`` should not be trusted either)."""
+        if t <= self._base_t + max(0.0, mono - self._base_mono) + self.max_ahead_s:
+            self._ahead, self._ahead_last = 0, None
+            self._accept(t, mono)
+            return True
+        last = self._ahead_last
+        if last is not None and not last[0] <= t <= last[0] + mono - last[1] + self.max_ahead_s:
+            self._ahead = 0  # not on the same time line as the refused ones before it
+        self._ahead += 1
+        self._ahead_last = (t, mono)
+        if self._ahead < self.agree:
+            self.refused += 1
+            return False
+        self._ahead, self._ahead_last = 0, None
+        self.reanchors += 1
+        self._accept(t, mono)
+        return True
+
+    def _accept(self, t: float, mono: float) -> None:
         if self._latest is None:
             self._last_now = None  # the first message sets the time line, even if behind
         if self._latest is None or t > self._latest:

@@ -1,11 +1,20 @@
 """``huggiebot behavior``: the hug state machine (``core``) on the bus.
 
 The shell subscribes to what the behavior needs (vision/user, perception/contact and
-perception/gesture, arms/event, chest/status, and behavior/wizard in Wizard-of-Oz mode),
-turns each message into a core event (``mapping``), runs the core and publishes what it
-returns: ArmCommands, BehaviorState on every change, a BehaviorDecision for every decision and
-Speech (also spoken aloud, ``speech``). It watches the needed services' liveliness tokens:
-all alive → ServicesReady; one gone → ServiceLost, and the core releases into a safe fault.
+perception/gesture, arms/event, chest/status, every service's status/*, and behavior/wizard in
+Wizard-of-Oz mode), turns each message into a core event (``mapping``), runs the core and
+publishes what it returns: ArmCommands, BehaviorState on every change, a BehaviorDecision for
+every decision and Speech (also spoken aloud, ``speech``). It watches the needed services'
+liveliness tokens: all alive → ServicesReady; one gone → ServiceLost, and the core releases
+into a safe fault.
+
+Failure. Every handler that feeds the core (vision's excepted), the liveliness watcher and the
+tick timer are *critical*: if one raises, the runtime calls :meth:`BehaviorShell.safe_release`
+(an ArmCommand ``release {reason: behavior_failure}`` published straight away, without the
+core, which may be what is broken) and exits 70 for the supervisor to restart it. After every
+Tick the core handled, at most every ``HEARTBEAT_S``, a Heartbeat on ``heartbeat/behavior``
+tells the arms that the logic itself works (the status timer alone would not: it keeps running
+when every handler raises); the arms' watchdog opens the arms when it stops.
 
 Time: events from messages carry the message's ``t``; Ticks (``tick_hz``) and the liveliness
 events carry :class:`mapping.MessageClock`'s "now" (latest message time + monotonic time
@@ -21,7 +30,7 @@ import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 from common import logs
 from common import messages as msg
@@ -33,6 +42,11 @@ from services.behavior import core, eq3, mapping
 from services.behavior.speech import Speaker, SpeakMode, SpeechError
 
 log = logging.getLogger("huggiebot.behavior")
+
+HEARTBEAT_S: Final = 0.1
+"""The shortest interval between heartbeats (they follow the Ticks, 20 a second by default)."""
+_HEARTBEAT_SLACK_S: Final = 1e-3  # float rounding: two 50 ms Ticks may be 0.0999… s apart
+FAILURE_REASON: Final = "behavior_failure"
 
 
 @dataclass(frozen=True)
@@ -55,7 +69,9 @@ class BehaviorServiceSettings:
         check=check_service_name,
     )
     paper_mode: bool = setting(
-        False, "HuggieBot 3.0 as published: no re-grip guard, no timeouts, no staleness check"
+        False,
+        "HuggieBot 3.0 as published: no re-grip guard, invitation or contact timeout, perception "
+        "staleness (the safety rules stay on)",
     )
     regrip_guard_s: float | None = setting(
         None, "a contact-off shorter than this is a re-grip (0 = release at once)", lo=0, hi=5
@@ -68,6 +84,34 @@ class BehaviorServiceSettings:
     )
     contact_timeout_s: float | None = setting(
         None, "release if no contact comes this long after closing (0 = wait forever)", lo=0.0
+    )
+    closing_timeout_s: float = setting(
+        20.0, "release if the arms have not closed this long after the embrace began", lo=1.0
+    )
+    release_retry_s: float = setting(
+        0.5, "re-send an unanswered release this often", lo=0.05, hi=10.0
+    )
+    release_ack_timeout_s: float = setting(
+        3.0, "fault (release_unacknowledged) if the arms do not answer a release in this", lo=0.2
+    )
+    fault_retry_s: float = setting(
+        1.0, "in the fault state, re-send release this often until the arms are at rest", lo=0.1
+    )
+    fault_hold_s: float = setting(
+        1.0, "stay in the fault state at least this long, even once its cause is gone", lo=0.0
+    )
+    status_stale_s: float = setting(
+        2.5, "release if a hold_needs service's status is silent this long while holding", lo=0.5
+    )
+    heartbeat_stale_s: float = setting(
+        0.5,
+        "while holding, perception's heartbeat (10 Hz) silent this long releases, s",
+        lo=0.1,
+    )
+    hold_needs: tuple[str, ...] = setting(
+        ("sensor", "perception", "arms"),
+        "services whose status must keep coming while the arms hold someone",
+        check=check_service_name,
     )
     tick_hz: float = setting(20.0, "rate of the core's timer ticks", lo=10.0, hi=1000.0)
     speak: Literal["auto", "espeak", "log"] = setting(
@@ -121,6 +165,14 @@ def core_settings(s: BehaviorServiceSettings) -> core.BehaviorSettings:
             stale_after_s=_off(s.stale_after_s, base.stale_after_s),
             contact_timeout_s=_off(s.contact_timeout_s, base.contact_timeout_s),
             wizard=s.wizard,
+            closing_timeout_s=s.closing_timeout_s,
+            release_retry_s=s.release_retry_s,
+            release_ack_timeout_s=s.release_ack_timeout_s,
+            fault_retry_s=s.fault_retry_s,
+            fault_hold_s=s.fault_hold_s,
+            status_stale_s=s.status_stale_s,
+            heartbeat_stale_s=s.heartbeat_stale_s,
+            hold_needs=s.hold_needs,
         )
     except ValueError as exc:
         raise ConfigError(f"behavior: {exc}") from None
@@ -155,6 +207,7 @@ class BehaviorShell:
         self.prepared = prepared
         self.speaker = speaker
         self.mono = mono
+        self.wall = wall
         self.run = run_id or secrets.token_hex(3)
         start = wall()
         self.clock = mapping.MessageClock(start, mono())
@@ -163,6 +216,8 @@ class BehaviorShell:
         self.chest_problem: str | None = None
         self.last_label: str | None = None
         self.decisions = 0
+        self.handled = 0  # events the core has processed without raising
+        self.last_heartbeat: float | None = None  # monotonic
         self.stop_requested = False
         self._declare(service)
 
@@ -175,58 +230,72 @@ class BehaviorShell:
         return self.behavior.state.phase
 
     def _declare(self, service: Service) -> None:
+        """What releases or keeps a person safe is critical (fails the service if it raises);
+        vision only starts hugs, so a bug there is logged and the service goes on."""
         k = service.keys
-        self.arms = service.publisher(k.arms_command, msg.ArmCommand)
+        self.arms = service.publisher(k.arms_command, msg.ArmCommand, critical=True)
+        self.heartbeats = service.publisher(k.heartbeat(service.name), msg.Heartbeat, critical=True)
         self.states = service.publisher(k.behavior_state, msg.BehaviorState)
         self.decision_pub = service.publisher(k.behavior_decision, msg.BehaviorDecision)
         self.say = service.publisher(k.behavior_say, msg.Speech)
         service.subscribe(k.vision_user, msg.UserObservation, self.on_user)
-        service.subscribe(k.perception_contact, msg.ContactEvent, self.on_contact)
-        service.subscribe(k.perception_gesture, msg.GestureEstimate, self.on_gesture)
-        service.subscribe(k.arms_event, msg.ArmEvent, self.on_arm_event)
-        service.subscribe(k.chest_status, msg.SensorStatus, self.on_chest_status)
+        service.subscribe(k.perception_contact, msg.ContactEvent, self.on_contact, critical=True)
+        service.subscribe(k.perception_gesture, msg.GestureEstimate, self.on_gesture, critical=True)
+        service.subscribe(k.arms_event, msg.ArmEvent, self.on_arm_event, critical=True)
+        service.subscribe(k.chest_status, msg.SensorStatus, self.on_chest_status, critical=True)
+        service.subscribe(k.status(), msg.ServiceStatus, self.on_status, critical=True)
+        service.subscribe(
+            k.heartbeat("perception"), msg.Heartbeat, self.on_heartbeat, critical=True
+        )
         if self.wizard:
-            service.subscribe(k.behavior_wizard, msg.WizardRequest, self.on_wizard)
-        service.watch_alive(self.on_alive)
-        service.every(1.0 / self.prepared.tick_hz, self.tick)
+            service.subscribe(k.behavior_wizard, msg.WizardRequest, self.on_wizard, critical=True)
+        service.watch_alive(self.on_alive, critical=True)
+        service.every(1.0 / self.prepared.tick_hz, self.tick, critical=True)
+        service.on_failure(self.safe_release)
         service.on_start(self.start)
         service.status_detail = self.detail
 
     # inputs ------------------------------------------------------------------------------
-    def _observe(self, m: msg.Message) -> None:
-        self.clock.observe(m.t, self.mono())
+    def _observe(self, m: msg.Message) -> float:
+        """The time the core gets for ``m``: its own ``t``, or the clock's now when the clock
+        refuses ``t`` as too far ahead. The event still counts (a contact-off must release),
+        but a bad source clock cannot push timers, or a status's freshness, into the future."""
+        mono = self.mono()
+        if self.clock.observe(m.t, mono):
+            return m.t
+        return self.clock.now(mono)
 
     def on_user(self, m: msg.UserObservation, _key: str) -> None:
-        self._observe(m)
-        self.feed(mapping.user_event(m))
+        t = self._observe(m)
+        self.feed(_at(mapping.user_event(m), t))
 
     def on_contact(self, m: msg.ContactEvent, _key: str) -> None:
-        self._observe(m)
+        t = self._observe(m)
         log.info("contact %s", "on" if m.on else "off", extra=_fields(baseline=m.baseline_pa))
-        self.feed(mapping.contact_event(m))
+        self.feed(_at(mapping.contact_event(m), t))
 
     def on_gesture(self, m: msg.GestureEstimate, _key: str) -> None:
-        self._observe(m)
+        t = self._observe(m)
         if m.label != self.last_label:
             (log.info if self.wizard else log.debug)("gesture detected: %s", m.label)
             self.last_label = m.label
-        self.feed(mapping.gesture_event(m))
+        self.feed(_at(mapping.gesture_event(m), t))
 
     def on_arm_event(self, m: msg.ArmEvent, _key: str) -> None:
-        self._observe(m)
+        t = self._observe(m)
         level = logging.WARNING if m.kind in ("refused", "fault") else logging.INFO
         log.log(
             level, "arm event %s for %s", m.kind, m.command_id or "-", extra=_fields(**m.detail)
         )
-        self.feed(mapping.arm_event(m))
+        self.feed(_at(mapping.arm_event(m), t))
 
     def on_wizard(self, m: msg.WizardRequest, _key: str) -> None:
-        self._observe(m)
+        t = self._observe(m)
         log.info("wizard request %s from %s", m.action, m.operator or "?")
-        self.feed(mapping.wizard_event(m))
+        self.feed(_at(mapping.wizard_event(m), t))
 
     def on_chest_status(self, m: msg.SensorStatus, _key: str) -> None:
-        self._observe(m)
+        t = self._observe(m)
         problem = mapping.chest_problem(m)
         if problem != self.chest_problem:
             if problem:
@@ -235,7 +304,24 @@ class BehaviorShell:
                 log.info("chest data fine again (%.1f Hz)", m.rate_hz)
             self.chest_problem = problem
         if problem and self.phase in core.HOLDING:
-            self.feed(core.StaleInput(m.t, "chest"))
+            self.feed(core.StaleInput(t, "chest"))
+
+    def on_status(self, m: msg.ServiceStatus, _key: str) -> None:
+        """Every service's 1 Hz status, sent by the worker that also handles its messages:
+        silence while holding someone means that worker may be stuck. Our own is skipped (it
+        would only prove that our status timer runs, and would drag the clock onto the wall
+        clock during a replay)."""
+        if m.service == self.service.name:
+            return
+        t = self._observe(m)
+        if m.service in self.prepared.core.hold_needs:
+            self.feed(core.StatusSeen(t, m.service))
+
+    def on_heartbeat(self, m: msg.Heartbeat, key: str) -> None:
+        """Perception's proof that chest samples are being classified right now."""
+        t = self._observe(m)
+        if m.service in self.prepared.core.hold_needs and key.endswith(f"/{m.service}"):
+            self.feed(core.HeartbeatSeen(t, m.service))
 
     def on_alive(self, service: str, alive: bool) -> None:
         change = self.readiness.update(service, alive)
@@ -257,6 +343,41 @@ class BehaviorShell:
             self.service.stop()
             return
         self.feed(core.Tick(now))
+        self.heartbeat()
+
+    def heartbeat(self) -> None:
+        """After a Tick the core handled: proof for the arms' watchdog that the logic runs.
+
+        Stamped with this host's clock, as statuses are: it tells the arms about now, not
+        about the message time line (which follows a replay's past)."""
+        mono = self.mono()
+        last = self.last_heartbeat
+        if last is not None and mono - last < HEARTBEAT_S - _HEARTBEAT_SLACK_S:
+            return
+        self.last_heartbeat = mono
+        seq = self.heartbeats.next_seq()
+        self.heartbeats.put(
+            msg.Heartbeat(seq=seq, t=self.wall(), service=self.service.name, handled=self.handled)
+        )
+
+    def safe_release(self, why: str) -> None:
+        """The runtime's safe action when a critical handler raised: open the arms, without
+        the core (it may be what is broken) and with as few moving parts as possible."""
+        log.critical("behavior failed (%s): sending release to the arms", why)
+        try:
+            t = self.clock.now(self.mono())
+        except Exception:
+            t = self.wall()
+        seq = self.arms.next_seq()
+        self.arms.put(
+            msg.ArmCommand(
+                seq=seq,
+                t=t,
+                id=mapping.command_id(self.run, seq),
+                kind="release",
+                params={"reason": FAILURE_REASON},
+            )
+        )
 
     def request_stop(self) -> None:
         """SIGINT/SIGTERM: let go of anyone held (at the next tick, on the worker), then stop.
@@ -267,7 +388,7 @@ class BehaviorShell:
 
     def let_go(self, now: float) -> None:
         """The behavior is going away: open the arms (or lower an invitation) first."""
-        if self.phase in core.HOLDING or self.phase is core.Phase.RELEASING:
+        if self.phase in core.HOLDING or self.phase in (core.Phase.RELEASING, core.Phase.FAULT):
             self.send_arm(core.ArmCommand(now, "release", {"reason": "behavior_stopping"}))
         elif self.phase is core.Phase.INVITING:
             self.send_arm(core.ArmCommand(now, "rest", {"reason": "behavior_stopping"}))
@@ -298,6 +419,7 @@ class BehaviorShell:
         """Run the core; arm commands go out first (the arms are the latency that matters),
         then the records: decisions, state changes, speech, each with its log line."""
         commands = self.behavior.handle(event)
+        self.handled += 1
         for command in commands:
             if isinstance(command, core.ArmCommand):
                 self.send_arm(command)
@@ -314,7 +436,7 @@ class BehaviorShell:
                 self.speaker.say(c.text)
             case core.StateChanged():
                 self.states.put(mapping.state_message(c, self.states.next_seq()))
-                log.info("state %s (%s)", c.state, c.reason)
+                log.log(_state_level(c), "state %s (%s)", c.state, c.reason)
             case core.Decision():
                 self.send_decision(c)
             case core.Refused():
@@ -323,7 +445,13 @@ class BehaviorShell:
     def send_arm(self, c: core.ArmCommand) -> None:
         m = mapping.arm_command_message(c, self.arms.next_seq(), self.run)
         self.arms.put(m)
-        log.info("arm command %s id=%s", m.kind, m.id, extra=_fields(**m.params))
+        log.log(
+            _command_level(c, self.phase),
+            "arm command %s id=%s",
+            m.kind,
+            m.id,
+            extra=_fields(**m.params),
+        )
 
     def send_decision(self, c: core.Decision) -> None:
         m = mapping.decision_message(c, self.decision_pub.next_seq())
@@ -340,6 +468,7 @@ class BehaviorShell:
         )
 
     def detail(self) -> dict[str, Scalar]:
+        now = self.clock.now(self.mono())
         return {
             "phase": str(self.phase),
             "ready": self.readiness.ready,
@@ -348,8 +477,29 @@ class BehaviorShell:
             "run": self.run,
             "seed": self.prepared.seed,
             "decisions": self.decisions,
+            "handled": self.handled,
             "chest": self.chest_problem or "ok",
+            "silent": ",".join(core.silent_services(self.behavior.state, now)),
         }
+
+
+def _at(event: core.Event, t: float) -> core.Event:
+    return event if event.t == t else replace(event, t=t)
+
+
+def _state_level(c: core.StateChanged) -> int:
+    """A release the arms never answered is an error; any other fault is a warning."""
+    if c.state is not core.Phase.FAULT:
+        return logging.INFO
+    return logging.ERROR if c.reason == core.RELEASE_UNACKNOWLEDGED else logging.WARNING
+
+
+def _command_level(c: core.ArmCommand, phase: core.Phase) -> int:
+    """A re-sent release: a warning while the arms have not answered yet; in the fault state
+    (already reported loudly, re-sent every second) only a debug line."""
+    if "retry" not in c.params:
+        return logging.INFO
+    return logging.DEBUG if phase is core.Phase.FAULT else logging.WARNING
 
 
 def _fields(**values: Any) -> dict[str, dict[str, Any]]:
@@ -369,11 +519,22 @@ _OPTIONS = {
     "--invite-timeout-s": ("invite_timeout_s", "invitation timeout, s (0: wait forever)"),
     "--stale-after-s": ("stale_after_s", "perception staleness limit, s (0: never)"),
     "--contact-timeout-s": ("contact_timeout_s", "no contact after closing, s (0: wait forever)"),
+    "--closing-timeout-s": ("closing_timeout_s", "the arms never closed, s"),
+    "--release-retry-s": ("release_retry_s", "re-send an unanswered release every, s"),
+    "--release-ack-timeout-s": ("release_ack_timeout_s", "no answer to a release: fault after, s"),
+    "--fault-retry-s": ("fault_retry_s", "in the fault state, re-send release every, s"),
+    "--fault-hold-s": ("fault_hold_s", "shortest fault state, s"),
+    "--status-stale-s": ("status_stale_s", "a hold_needs status silent this long releases, s"),
+    "--heartbeat-stale-s": (
+        "heartbeat_stale_s",
+        "perception's heartbeat silent this long releases, s",
+    ),
+    "--hold-needs": ("hold_needs", "comma-separated services whose status must keep coming"),
     "--tick-hz": ("tick_hz", "timer tick rate, Hz"),
     "--speak": ("speak", "auto, espeak or log"),
 }
 _FLAGS = {
-    "--paper": ("paper_mode", "HuggieBot 3.0 as published: no beyond-paper safeguards"),
+    "--paper": ("paper_mode", "HuggieBot 3.0 as published (the safety rules stay on)"),
     "--wizard": ("wizard", "Wizard-of-Oz mode: an operator triggers the responses"),
 }
 
@@ -413,6 +574,12 @@ def run(args: argparse.Namespace, source: Source) -> int:
     logs.setup("behavior", service_settings.log)
     service = Service("behavior", service_settings)
     shell = BehaviorShell(service, prepared, speaker)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: shell.request_stop())
-    return service.run(install_signals=False)
+
+    def let_go_on_signals() -> None:
+        """Replace the runtime's stop-at-once handlers (installed by ``run``, together with
+        its fault injection for tests) by ours, which let go of anyone held first."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: shell.request_stop())
+
+    service.on_start(let_go_on_signals)
+    return service.run()

@@ -1,8 +1,9 @@
 """A real ``huggiebot behavior`` process, with the test standing in for the other services.
 
 The test process holds the liveliness tokens of perception, vision and arms and publishes their
-messages: a vision stream at 10 Hz, a perception stream at 5 Hz while the chest is touched, and
-single contact and arm events — then watches what the behavior publishes.
+messages: a vision stream at 10 Hz, a perception stream at 5 Hz while the chest is touched,
+ServiceStatus every 0.5 s for the services it is told to, and single contact and arm events —
+then watches what the behavior publishes.
 """
 
 from __future__ import annotations
@@ -31,8 +32,10 @@ from common.messages import (
     BehaviorState,
     ContactEvent,
     GestureEstimate,
+    Heartbeat,
     Message,
     SensorStatus,
+    ServiceStatus,
     Speech,
     UserObservation,
     WizardRequest,
@@ -66,11 +69,13 @@ class World:
         self.seq = itertools.count(1)
         self.user = User()
         self.label: str | None = None
+        self.statuses: set[str] = set()  # services whose ServiceStatus is being sent
         self._heights = itertools.cycle(HEIGHTS)
         self._stop = threading.Event()
         self._threads = [
             threading.Thread(target=self._stream, args=(0.1, self._vision), daemon=True),
             threading.Thread(target=self._stream, args=(0.2, self._perception), daemon=True),
+            threading.Thread(target=self._stream, args=(0.5, self._status), daemon=True),
         ]
         for thread in self._threads:
             thread.start()
@@ -130,6 +135,22 @@ class World:
             gap=False,
         )
 
+    def _status(self) -> None:
+        for name in sorted(self.statuses):
+            self.put(
+                KEYS.status(name),
+                ServiceStatus,
+                service=name,
+                state="running",
+                uptime_s=1.0,
+                received=0,
+                published=0,
+                dropped_invalid=0,
+                dropped_overflow=0,
+                handler_errors=0,
+                detail={},
+            )
+
     def _stream(self, period: float, fn: Any) -> None:
         while not self._stop.wait(period):
             fn()
@@ -171,10 +192,12 @@ class Watch:
         assert isinstance(found, ArmCommand)
         return found
 
-    def wait_state(self, state: str, timeout: float = 5.0) -> BehaviorState:
+    def wait_state(
+        self, state: str, timeout: float = 5.0, reason: str | None = None
+    ) -> BehaviorState:
         def found() -> BehaviorState | None:
             got = self.states.snapshot()[self._from_states :]
-            return next((s for s in got if s.state == state), None)
+            return next((s for s in got if s.state == state and reason in (None, s.reason)), None)
 
         state = wait_until(found, timeout)
         assert isinstance(state, BehaviorState)
@@ -199,9 +222,11 @@ def watch(bus_port: int) -> Iterator[Watch]:
         yield Watch(arms, say, states, decisions)
 
 
-def start_behavior(procs: Procs, *args: str) -> Proc:
+def start_behavior(
+    procs: Procs, *args: str, name: str = "behavior", env: dict[str, str] | None = None
+) -> Proc:
     proc = procs.huggiebot(
-        "behavior", "--seed", str(SEED), "--speak", "log", *args, name="behavior"
+        "behavior", "--seed", str(SEED), "--speak", "log", *args, name=name, env=env
     )
     proc.wait_for_output("every needed service is alive", timeout=15)
     return proc
@@ -209,6 +234,8 @@ def start_behavior(procs: Procs, *args: str) -> Proc:
 
 def hug(world: World, watch: Watch) -> ArmCommand:
     """Walk a user through invitation, approach and embrace up to the hug; the embrace."""
+    world.user = User(present=False)
+    time.sleep(0.4)  # a (re)started behavior invites only once it has seen its space empty
     world.user = User(present=True)
     watch.wait_command("invite")
     time.sleep(0.6)  # a few height estimates while the robot waits
@@ -304,6 +331,7 @@ def test_silent_perception_and_a_bad_chest_each_release(
         connected=True,
         rate_hz=22.0,
         rate_low=True,
+        rate_high=False,
         samples=900,
         parse_errors={},
     )
@@ -341,3 +369,128 @@ def test_a_bad_ratings_file_stops_the_service_at_start(procs: Procs, tmp_path: P
     behavior = procs.huggiebot("behavior", "--ratings", str(bad), name="behavior")
     assert behavior.wait(timeout=10) == 2
     assert f"{bad}: ratings: missing row for user action 'hold'" in behavior.stderr()
+
+
+# ------------------------------------------------------------------------- the safe state
+
+
+def releases(watch: Watch) -> list[ArmCommand]:
+    return watch.commands("release")
+
+
+def test_an_unanswered_release_is_resent_faults_loudly_and_recovers_at_rest(
+    procs: Procs, world: World, watch: Watch
+) -> None:
+    """The arms never answer: release every 0.5 s, FAULT after 3 s (logged at ERROR), then
+    every 1 s; an at_rest ends it, and the way out sends rest."""
+    behavior = start_behavior(procs)
+    hug(world, watch)
+    world.label = None
+    world.contact(False)
+    first_release = watch.wait_command("release", timeout=3)
+    assert first_release.params == {"reason": "contact_off"}
+    fault = watch.wait_state("fault", timeout=5)
+    assert fault.reason == "release_unacknowledged"
+    behavior.wait_for_output(r"ERROR .*state fault \(release_unacknowledged\)", 2)
+    retries = [c for c in releases(watch) if c.t < fault.t and "retry" in c.params]
+    assert [c.params["retry"] for c in retries] == list(range(1, len(retries) + 1))
+    assert 4 <= len(retries) <= 6  # every 0.5 s for 3 s
+    assert all(c.params["reason"] == "contact_off" for c in retries)
+    wait_until(lambda: len([c for c in releases(watch) if c.t > fault.t + 0.5]) >= 2, 4)
+    in_fault = [c for c in releases(watch) if c.t > fault.t]
+    assert all(c.params["reason"] == "release_unacknowledged" for c in in_fault)
+    assert in_fault[1].t - in_fault[0].t == pytest.approx(1.0, abs=0.3)
+    assert not watch.commands("rest")  # the arms are silent: no way out yet
+    world.arm_event("at_rest")
+    watch.wait_state("idle", timeout=3, reason="fault_cleared")
+    assert watch.wait_command("rest", timeout=1).params == {"reason": "fault_cleared"}
+
+
+def test_an_arm_fault_with_every_service_alive_is_left_once_the_arms_are_at_rest(
+    procs: Procs, world: World, watch: Watch
+) -> None:
+    """The reproduced trap: readiness never changes, so only the Ticks can end the fault."""
+    start_behavior(procs)
+    world.arm_event("fault", reason="left feedback")
+    assert watch.wait_command("release", timeout=3).params == {"reason": "arm_fault"}
+    fault = watch.wait_state("fault", timeout=2)
+    time.sleep(1.5)
+    assert not watch.commands("rest")
+    world.arm_event("at_rest")
+    idle = watch.wait_state("idle", timeout=3, reason="fault_cleared")
+    assert idle.t - fault.t >= 1.0  # fault_hold_s
+    watch.wait_command("rest", timeout=1)
+
+
+def test_a_silent_status_releases_the_hug(procs: Procs, world: World, watch: Watch) -> None:
+    """The sensor's worker freezes mid-hug: its liveliness token (not even needed here) and
+    every other input go on, only its 1 Hz status stops; 2.5 s later the arms open."""
+    world.statuses = {"sensor", "arms"}
+    start_behavior(procs)
+    hug(world, watch)
+    time.sleep(1.0)
+    world.statuses = {"arms"}
+    quiet = time.monotonic()
+    release = watch.wait_command("release", timeout=5)
+    assert release.params == {"reason": "stale:sensor"}
+    assert 2.0 <= time.monotonic() - quiet <= 4.0  # 2.5 s after the last status (0.5 s apart)
+
+
+def test_closing_that_never_finishes_releases(procs: Procs, world: World, watch: Watch) -> None:
+    start_behavior(procs, "--closing-timeout-s", "1.5")
+    world.user = User(present=False)
+    time.sleep(0.4)
+    world.user = User(present=True)
+    watch.wait_command("invite")
+    time.sleep(0.6)
+    world.user = User(present=True, approaching=True)
+    watch.wait_command("embrace")
+    started = time.monotonic()
+    assert watch.wait_command("release", timeout=4).params == {"reason": "closing_timeout"}
+    assert 1.2 <= time.monotonic() - started <= 3.0
+
+
+def test_the_heartbeat_follows_the_core_and_stops_when_it_fails(
+    procs: Procs, world: World, watch: Watch, bus_port: int
+) -> None:
+    """Heartbeats at most 10 Hz, counting the events handled. Then every handler raises
+    (the runtime's fault injection): a critical one fails the service, whose safe action
+    releases without the core; it exits 70 and the heartbeat stops."""
+    with Probe(bus_port, KEYS.heartbeat("behavior"), Heartbeat) as beats:
+        behavior = start_behavior(procs, env={"HUGGIEBOT_FAULT_INJECTION": "1"})
+        hug(world, watch)
+        wait_until(lambda: len(beats.snapshot()) >= 10, 5)
+        got = beats.snapshot()
+        assert {b.service for b in got} == {"behavior"}
+        assert all(b.seq < c.seq and b.handled < c.handled for b, c in itertools.pairwise(got))
+        gaps = [b.t - a.t for a, b in itertools.pairwise(got)]
+        assert min(gaps) >= 0.09  # at most every 0.1 s (stamped by the wall clock)
+        assert sum(gaps) / len(gaps) <= 0.2  # and following the 20 Hz Ticks
+
+        behavior.signal(signal.SIGUSR1)
+        release = watch.wait_command("release", timeout=3)
+        assert release.params == {"reason": "behavior_failure"}
+        assert behavior.wait(timeout=10) == 70
+        behavior.wait_for_output(r"behavior failed .*sending release to the arms", 1)
+        count = len(beats.snapshot())
+        time.sleep(0.5)
+        assert len(beats.snapshot()) == count
+
+
+def test_a_restarted_behavior_does_not_invite_the_person_it_just_released(
+    procs: Procs, world: World, watch: Watch
+) -> None:
+    """The reproduced case: behavior killed mid-hug, restarted at once, the person still in
+    its personal space (the arms still opening): no invitation until the space was empty."""
+    first_behavior = start_behavior(procs)
+    hug(world, watch)
+    first_behavior.signal(signal.SIGKILL)
+    first_behavior.wait(timeout=5)
+    watch.forget()
+    start_behavior(procs, name="behavior2")
+    time.sleep(1.5)  # 15 observations of the same person, close
+    assert not watch.commands("invite")
+    world.user = User(present=False)
+    time.sleep(0.4)
+    world.user = User(present=True)
+    watch.wait_command("invite", timeout=3)

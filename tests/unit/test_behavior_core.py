@@ -25,16 +25,19 @@ from services.behavior.core import (
     Decision,
     Event,
     GestureDetected,
+    HeartbeatSeen,
     Phase,
     Say,
     ServiceLost,
     ServicesReady,
     StaleInput,
     StateChanged,
+    StatusSeen,
     Tick,
     UserGone,
     UserSeen,
     initial_state,
+    silent_services,
     step,
 )
 from services.behavior.eq3 import GESTURES, Gesture, ResponseModel
@@ -104,15 +107,17 @@ def detections(label: Gesture, t0: float, t1: float, dt: float = 0.2) -> list[Ge
     return [GestureDetected(round(t0 + i * dt, 6), label) for i in range(n + 1)]
 
 
+EMPTY = UserGone(0.5)  # a fresh behavior invites only once its personal space was seen empty
 INVITE: list[Event] = [
     ServicesReady(0.0),
+    EMPTY,
     *(seen(1.0 + 0.1 * i, height_m=h) for i, h in enumerate(HEIGHTS)),
 ]
 APPROACH: list[Event] = [seen(2.0, approaching=True, distance_m=2.3, height_m=1.69)]
 CLOSED: list[Event] = [ArmEvent(6.0, "closed")]
 BASELINE: list[Event] = [ContactOn(7.0, has_baseline=False), ContactOn(HUG_T, has_baseline=True)]
 SCRIPT: dict[Phase, list[Event]] = {
-    Phase.IDLE: [ServicesReady(0.0)],
+    Phase.IDLE: [ServicesReady(0.0), EMPTY],
     Phase.INVITING: INVITE,
     Phase.CLOSING: INVITE + APPROACH,
     Phase.EMBRACED: INVITE + APPROACH + CLOSED,
@@ -150,7 +155,7 @@ def hugging(
 
 def test_happy_path_invite_approach_close_baseline_hug() -> None:
     state = initial_state(PAPER, seed=1)
-    state, cmds = step(state, ServicesReady(0.0))
+    state, cmds = feed(state, [ServicesReady(0.0), EMPTY])
     assert cmds == ()
     state, cmds = step(state, seen(1.0, height_m=HEIGHTS[0], distance_m=2.5))
     assert list(cmds) == [
@@ -159,7 +164,7 @@ def test_happy_path_invite_approach_close_baseline_hug() -> None:
         StateChanged(1.0, Phase.INVITING, "user_in_personal_space"),
     ]
     assert INVITE_TEXT == "Can I have a hug, please?"
-    state, cmds = feed(state, INVITE[2:])
+    state, cmds = feed(state, INVITE[3:])
     assert cmds == ()  # standing still: the robot waits, as long as it takes
     state, cmds = step(state, APPROACH[0])
     assert state.phase is Phase.CLOSING
@@ -178,7 +183,7 @@ def test_happy_path_invite_approach_close_baseline_hug() -> None:
 
 
 def test_no_invitation_until_every_service_is_ready() -> None:
-    state, cmds = feed(initial_state(PAPER), [seen(1.0), seen(1.5)])
+    state, cmds = feed(initial_state(PAPER), [EMPTY, seen(1.0), seen(1.5)])
     assert state.phase is Phase.IDLE and not arm(cmds)
     state, cmds = step(state, ServicesReady(2.0))
     assert arm(cmds) == [ArmCommand(2.0, "invite")]
@@ -191,7 +196,7 @@ def test_no_invitation_outside_personal_space() -> None:
 
 def test_closing_needs_the_user_to_start_walking_in_after_the_question() -> None:
     """Consent: already walking when invited is not an answer; starting to walk in is."""
-    state, _ = feed(initial_state(PAPER), [ServicesReady(0), seen(1.0, approaching=True)])
+    state, _ = feed(initial_state(PAPER), [ServicesReady(0), EMPTY, seen(1.0, approaching=True)])
     assert state.phase is Phase.INVITING
     state, cmds = step(state, seen(1.2, approaching=True))
     assert state.phase is Phase.INVITING and not arm(cmds)
@@ -531,24 +536,34 @@ def test_service_lost_during_a_hug_releases_then_faults() -> None:
     assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "service_lost:perception"})]
     assert phases(cmds) == [Phase.FAULT]
     state, cmds = feed(state, [GestureDetected(HUG_T + 1.2, "squeeze"), seen(HUG_T + 2.0)])
-    assert cmds == ()
+    assert not arm(cmds, "invite") and not phases(cmds)
     state, cmds = step(state, ServicesReady(HUG_T + 5.0))
-    assert phases(cmds) == [Phase.IDLE] and not arm(cmds)  # the user has not left yet
-    state, cmds = feed(state, [UserGone(HUG_T + 6.0), seen(HUG_T + 8.0)])
+    assert cmds == ()  # ready is a flag: FAULT is left on a Tick
+    state, cmds = step(state, Tick(HUG_T + 5.05))
+    assert arm(cmds) == [ArmCommand(HUG_T + 5.05, "rest", {"reason": "fault_cleared"})]
+    assert phases(cmds) == [Phase.IDLE]
+    state, cmds = feed(state, [seen(HUG_T + 5.5), seen(HUG_T + 6.0)])
+    assert cmds == ()  # the user has not left yet
+    state, cmds = feed(state, [UserGone(HUG_T + 6.5), seen(HUG_T + 8.0)])
     assert arm(cmds, "invite")
 
 
-def test_service_lost_while_inviting_lowers_the_arms() -> None:
+def test_service_lost_while_inviting_opens_the_arms() -> None:
     state, cmds = step(reach(Phase.INVITING), ServiceLost(3.0, "vision"))
-    assert arm(cmds) == [ArmCommand(3.0, "rest", {"reason": "service_lost:vision"})]
+    assert arm(cmds) == [ArmCommand(3.0, "release", {"reason": "service_lost:vision"})]
     assert state.phase is Phase.FAULT
 
 
-def test_service_lost_when_idle_is_a_quiet_fault() -> None:
+def test_service_lost_when_idle_still_sends_a_release() -> None:
     state, cmds = step(reach(Phase.IDLE), ServiceLost(3.0, "arms"))
-    assert cmds == (StateChanged(3.0, Phase.FAULT, "service_lost:arms"),)
+    assert cmds == (
+        ArmCommand(3.0, "release", {"reason": "service_lost:arms"}),
+        StateChanged(3.0, Phase.FAULT, "service_lost:arms"),
+    )
     state, cmds = step(state, ServicesReady(4.0))
-    assert phases(cmds) == [Phase.IDLE]
+    assert phases(cmds) == []
+    state, cmds = step(state, Tick(4.05))
+    assert phases(cmds) == [Phase.IDLE] and arm(cmds, "rest")
 
 
 def test_arm_fault_releases() -> None:
@@ -559,6 +574,291 @@ def test_arm_fault_releases() -> None:
 def test_arm_refusing_the_embrace_releases() -> None:
     state, cmds = step(reach(Phase.CLOSING), ArmEvent(2.5, "refused", {"command": "embrace"}))
     assert released(cmds) and state.phase is Phase.RELEASING
+
+
+def test_an_invite_refused_by_the_arms_ends_the_invitation() -> None:
+    state, cmds = step(reach(Phase.INVITING), ArmEvent(2.5, "refused", {"command": "invite"}))
+    assert arm(cmds) == [ArmCommand(2.5, "rest", {"reason": "arm_refused"})]
+    assert state.phase is Phase.IDLE
+    state, cmds = feed(state, [seen(3.0), seen(4.0)])
+    assert cmds == ()  # not invited again while the same person stands there
+
+
+# ------------------------------------------------------------------- acknowledged release
+
+
+def _ticks(t0: float, t1: float, dt: float = 0.05) -> list[Tick]:
+    return [Tick(round(t0 + i * dt, 6)) for i in range(round((t1 - t0) / dt) + 1)]
+
+
+def _releases(cmds: Sequence[Command]) -> list[tuple[float, object]]:
+    return [(c.t, c.params.get("retry")) for c in arm(cmds, "release")]
+
+
+def test_a_release_is_resent_until_the_arms_answer() -> None:
+    t = HUG_T + 1.0
+    state, cmds = step(hugging(GUARD0), ContactOff(t))
+    assert arm(cmds) == [ArmCommand(t, "release", {"reason": "contact_off"})]
+    state, cmds = feed(state, _ticks(t + 0.05, t + 1.2))
+    assert arm(cmds) == [
+        ArmCommand(t + 0.5, "release", {"reason": "contact_off", "retry": 1}),
+        ArmCommand(t + 1.0, "release", {"reason": "contact_off", "retry": 2}),
+    ]
+    assert state.phase is Phase.RELEASING
+    state, cmds = step(state, ArmEvent(t + 1.3, "released", {"reason": "command"}))
+    assert phases(cmds) == [Phase.IDLE] and not arm(cmds)
+    state, cmds = feed(state, _ticks(t + 1.35, t + 10.0, 0.25))
+    assert cmds == ()  # answered: no more releases
+
+
+@pytest.mark.parametrize(
+    "answer",
+    [
+        ArmEvent(0.0, "released", {"reason": "command"}),
+        ArmEvent(0.0, "released", {"reason": "torque"}),
+        ArmEvent(0.0, "released", {}),
+        ArmEvent(0.0, "at_rest"),
+    ],
+)
+def test_any_release_or_at_rest_acknowledges(answer: ArmEvent) -> None:
+    state, _ = feed(hugging(GUARD0), [ContactOff(HUG_T + 1.0), Tick(HUG_T + 1.6)])
+    state, _ = step(state, replace(answer, t=HUG_T + 2.0))
+    assert state.phase is Phase.IDLE and state.release_sent is None
+    _, cmds = feed(state, _ticks(HUG_T + 2.05, HUG_T + 8.0, 0.25))
+    assert not released(cmds)
+
+
+def test_retries_run_on_message_time_not_on_event_count() -> None:
+    state, _ = step(hugging(GUARD0), ContactOff(HUG_T + 1.0))
+    state, cmds = feed(state, _ticks(HUG_T + 1.0, HUG_T + 1.45, 0.001))
+    assert not released(cmds)  # 450 Ticks within the retry period: none re-sent
+    state, cmds = step(state, GestureDetected(HUG_T + 1.6, "pat"))
+    assert not released(cmds)  # only Ticks re-send
+    _, cmds = step(state, Tick(HUG_T + 1.6))
+    assert _releases(cmds) == [(HUG_T + 1.6, 1)]
+
+
+def test_a_release_nobody_answers_faults_loudly_and_keeps_releasing() -> None:
+    t = HUG_T + 1.0
+    state, _ = step(hugging(GUARD0), ContactOff(t))
+    state, cmds = feed(state, _ticks(t + 0.05, t + 2.95))
+    assert [r for _, r in _releases(cmds)] == [1, 2, 3, 4, 5]
+    assert state.phase is Phase.RELEASING
+    state, cmds = step(state, Tick(t + 3.0))
+    assert cmds == (
+        ArmCommand(t + 3.0, "release", {"reason": "release_unacknowledged"}),
+        StateChanged(t + 3.0, Phase.FAULT, "release_unacknowledged"),
+    )
+    assert not state.arms_ok  # the ready services alone do not end this fault
+    state, cmds = feed(state, _ticks(t + 3.05, t + 6.0))
+    assert _releases(cmds) == [(t + 4.0, 1), (t + 5.0, 2), (t + 6.0, 3)]  # every fault_retry_s
+    assert state.phase is Phase.FAULT
+    state, cmds = step(state, ArmEvent(t + 6.2, "released", {"reason": "command"}))
+    assert cmds == () and state.phase is Phase.FAULT  # opening is not yet at rest
+    state, cmds = step(state, ArmEvent(t + 7.0, "at_rest"))
+    assert cmds == () and state.arms_ok and state.release_sent is None
+    state, cmds = step(state, Tick(t + 7.05))
+    assert arm(cmds) == [ArmCommand(t + 7.05, "rest", {"reason": "fault_cleared"})]
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_release_timings_are_settings() -> None:
+    config = BehaviorSettings(regrip_guard_s=0.0, release_retry_s=0.2, release_ack_timeout_s=1.0)
+    state, _ = step(hugging(config), ContactOff(HUG_T + 1.0))
+    state, cmds = feed(state, _ticks(HUG_T + 1.05, HUG_T + 1.95))
+    assert [r for _, r in _releases(cmds)] == [1, 2, 3, 4]
+    state, cmds = step(state, Tick(HUG_T + 2.0))
+    assert phases(cmds) == [Phase.FAULT]
+
+
+# -------------------------------------------------------------------- the way out of FAULT
+
+
+def test_an_arm_fault_with_every_service_alive_is_not_permanent() -> None:
+    """The reproduced trap: ServicesReady, then an arm fault; readiness never changes again."""
+    state, cmds = feed(reach(Phase.IDLE), [ArmEvent(1.0, "fault", {"reason": "left feedback"})])
+    assert arm(cmds) == [ArmCommand(1.0, "release", {"reason": "arm_fault"})]
+    state, cmds = feed(state, _ticks(1.05, 4.0))
+    assert _releases(cmds) == [(2.0, 1), (3.0, 2), (4.0, 3)]  # arms still faulted: no way out
+    assert state.phase is Phase.FAULT
+    state, cmds = feed(state, [ArmEvent(4.2, "released", {"reason": "command"})])
+    state, cmds = feed(state, [ArmEvent(4.6, "at_rest"), *_ticks(4.6, 5.0)])
+    assert arm(cmds) == [ArmCommand(4.6, "rest", {"reason": "fault_cleared"})]
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_fault_lasts_at_least_fault_hold_s() -> None:
+    state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
+    state, cmds = feed(state, [ServicesReady(HUG_T + 0.6), *_ticks(HUG_T + 0.6, HUG_T + 1.45)])
+    assert state.phase is Phase.FAULT and not arm(cmds, "rest")
+    state, cmds = step(state, Tick(HUG_T + 1.5))
+    assert phases(cmds) == [Phase.IDLE]
+    config = BehaviorSettings(fault_hold_s=5.0)
+    state, _ = step(reach(Phase.HUGGING, config), ServiceLost(HUG_T + 0.5, "vision"))
+    state, cmds = feed(state, [ServicesReady(HUG_T + 0.6), *_ticks(HUG_T + 0.6, HUG_T + 5.45)])
+    assert state.phase is Phase.FAULT
+    _, cmds = step(state, Tick(HUG_T + 5.5))
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_fault_waits_for_every_needed_service() -> None:
+    state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
+    state, cmds = feed(state, _ticks(HUG_T + 0.55, HUG_T + 30.0, 0.5))
+    assert state.phase is Phase.FAULT and not arm(cmds, "rest")
+    _, cmds = feed(state, [ServicesReady(HUG_T + 31.0), Tick(HUG_T + 31.0)])
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_fault_stops_resending_once_the_arms_are_at_rest() -> None:
+    state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
+    state, cmds = feed(
+        state, [*_ticks(HUG_T + 0.55, HUG_T + 1.5), ArmEvent(HUG_T + 2.0, "at_rest")]
+    )
+    assert _releases(cmds) == [(HUG_T + 1.5, 1)]
+    _, cmds = feed(state, _ticks(HUG_T + 2.05, HUG_T + 20.0, 0.5))
+    assert not released(cmds)
+
+
+@pytest.mark.parametrize(
+    "phase",
+    [Phase.IDLE, Phase.INVITING, Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING, Phase.RELEASING],
+)
+def test_entering_fault_always_sends_release(phase: Phase) -> None:
+    state, cmds = step(reach(phase), ArmEvent(HUG_T + 0.5, "fault"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "arm_fault"})]
+    assert state.phase is Phase.FAULT and state.await_user_leave
+
+
+def test_an_arm_fault_while_in_fault_releases_again_until_at_rest() -> None:
+    state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
+    state, _ = feed(state, [ArmEvent(HUG_T + 1.0, "at_rest"), ServicesReady(HUG_T + 1.1)])
+    state, cmds = step(state, ArmEvent(HUG_T + 1.2, "fault"))
+    assert arm(cmds) == [ArmCommand(HUG_T + 1.2, "release", {"reason": "arm_fault"})]
+    state, cmds = feed(state, _ticks(HUG_T + 1.25, HUG_T + 2.2))
+    assert state.phase is Phase.FAULT and _releases(cmds) == [(HUG_T + 2.2, 1)]
+    _, cmds = feed(state, [ArmEvent(HUG_T + 2.5, "at_rest"), Tick(HUG_T + 2.5)])
+    assert phases(cmds) == [Phase.IDLE]
+
+
+def test_a_restarted_arms_service_forgets_the_old_fault() -> None:
+    """A new arms process at rest answers release without at_rest: it must not hold FAULT."""
+    state, _ = step(reach(Phase.HUGGING), ArmEvent(HUG_T + 0.5, "fault"))
+    state, _ = feed(state, [ServiceLost(HUG_T + 1.0, "arms"), ServicesReady(HUG_T + 4.0)])
+    _, cmds = feed(state, [ArmEvent(HUG_T + 4.1, "released", {"reason": "command"})])
+    _, cmds = step(_, Tick(HUG_T + 4.2))
+    assert phases(cmds) == [Phase.IDLE] and arm(cmds, "rest")
+
+
+def test_a_fault_never_invites_the_person_still_close() -> None:
+    state, _ = step(reach(Phase.IDLE), seen(1.0, in_personal_space=False))
+    state, _ = step(state, ArmEvent(1.5, "fault"))
+    state, _ = feed(state, [seen(2.0), ArmEvent(2.5, "at_rest"), Tick(2.6)])
+    assert state.phase is Phase.IDLE
+    state, cmds = feed(state, [seen(3.0), seen(4.0)])
+    assert cmds == ()
+    state, cmds = feed(state, [seen(5.0, in_personal_space=False), seen(6.0)])
+    assert arm(cmds, "invite")
+
+
+# -------------------------------------------------- every holding phase has a timeout
+
+
+def test_closing_that_never_finishes_releases() -> None:
+    state = reach(Phase.CLOSING)  # closing since t = 2.0
+    state, cmds = feed(state, [*_ticks(2.05, 21.55, 0.5), Tick(21.95)])
+    assert cmds == ()
+    state, cmds = step(state, Tick(22.0))
+    assert arm(cmds) == [ArmCommand(22.0, "release", {"reason": "closing_timeout"})]
+    assert phases(cmds) == [Phase.RELEASING]
+    state = reach(Phase.CLOSING, BehaviorSettings(closing_timeout_s=8.0))
+    _, cmds = step(state, Tick(10.0))
+    assert arm(cmds, "release")
+
+
+HOLDING_PHASES = [Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING, Phase.ROBOT_GESTURE]
+
+
+@pytest.mark.parametrize("service", ["sensor", "perception", "arms"])
+@pytest.mark.parametrize("phase", [*HOLDING_PHASES, Phase.SQUEEZING])
+def test_a_silent_status_releases_in_every_holding_phase(phase: Phase, service: str) -> None:
+    """Ticks alone (message time running on through silence) find the silent service."""
+    state = reach(phase, NO_STALE)
+    t = HUG_T + 0.3
+    state, cmds = feed(state, [StatusSeen(t, service), StatusSeen(t, "vision")])
+    state, cmds = feed(state, _ticks(t, t + 2.5))
+    assert not released(cmds) and state.phase in HOLDING
+    state, cmds = step(state, Tick(t + 2.55))
+    assert arm(cmds) == [ArmCommand(t + 2.55, "release", {"reason": f"stale:{service}"})]
+    assert phases(cmds)[-1] is Phase.RELEASING
+
+
+def test_statuses_that_keep_coming_keep_the_hug() -> None:
+    state = reach(Phase.EMBRACED, NO_STALE)
+    events: list[Event] = []
+    for i in range(9):  # 9 s of statuses at 1 Hz, Ticks in between
+        events += [StatusSeen(6.1 + i, s) for s in ("sensor", "perception", "arms")]
+        events += _ticks(6.1 + i, 7.0 + i, 0.1)
+    state, cmds = feed(state, events)
+    assert cmds == () and state.phase is Phase.EMBRACED
+
+
+def test_status_staleness_needs_a_first_status_and_watches_only_hold_needs() -> None:
+    state = reach(Phase.EMBRACED, NO_STALE)
+    _, cmds = feed(state, [StatusSeen(6.1, "vision"), Tick(15.0)])
+    assert cmds == ()  # vision is not in hold_needs; the others were never seen
+    config = BehaviorSettings(stale_after_s=None, hold_needs=("vision",), status_stale_s=1.0)
+    state = reach(Phase.EMBRACED, config)
+    _, cmds = feed(state, [StatusSeen(6.1, "sensor"), StatusSeen(6.1, "vision"), Tick(7.2)])
+    assert arm(cmds) == [ArmCommand(7.2, "release", {"reason": "stale:vision"})]
+
+
+def test_no_invitation_while_a_status_is_silent() -> None:
+    state, _ = feed(reach(Phase.IDLE), [StatusSeen(1.0, "sensor"), Tick(4.0)])
+    assert silent_services(state, 4.0) == ("sensor",)
+    state, cmds = step(state, seen(4.0))
+    assert cmds == ()
+    state, cmds = feed(state, [StatusSeen(5.0, "sensor"), seen(5.1)])
+    assert arm(cmds, "invite")  # back: the same user may be invited now
+
+
+def test_a_silent_status_ends_an_invitation() -> None:
+    state, _ = feed(initial_state(PAPER), [StatusSeen(0.9, "perception"), *INVITE])
+    assert state.phase is Phase.INVITING
+    state, cmds = step(state, Tick(3.5))
+    assert arm(cmds) == [ArmCommand(3.5, "rest", {"reason": "stale:perception"})]
+
+
+def test_the_new_safety_rules_stay_on_in_paper_mode() -> None:
+    paper, default = BehaviorSettings.paper(), BehaviorSettings()
+    for name in (
+        "closing_timeout_s",
+        "release_retry_s",
+        "release_ack_timeout_s",
+        "fault_retry_s",
+        "fault_hold_s",
+        "status_stale_s",
+        "hold_needs",
+    ):
+        assert getattr(paper, name) == getattr(default, name), name
+    state, _ = step(reach(Phase.HUGGING, paper), StatusSeen(HUG_T + 0.2, "sensor"))
+    _, cmds = step(state, Tick(HUG_T + 3.0))
+    assert arm(cmds) == [ArmCommand(HUG_T + 3.0, "release", {"reason": "stale:sensor"})]
+    state = reach(Phase.CLOSING, paper)
+    _, cmds = step(state, Tick(22.0))
+    assert arm(cmds) == [ArmCommand(22.0, "release", {"reason": "closing_timeout"})]
+
+
+# ------------------------------------------------------------------- a (re)started behavior
+
+
+def test_a_fresh_behavior_invites_nobody_until_its_space_was_seen_empty() -> None:
+    """A restarted behavior must not invite the person it just released, arms still opening."""
+    state = initial_state(PAPER)
+    assert state.await_user_leave
+    state, cmds = feed(state, [ServicesReady(0.0), *(seen(0.1 * i) for i in range(1, 30))])
+    assert cmds == () and state.phase is Phase.IDLE
+    state, cmds = feed(state, [seen(3.0, in_personal_space=False), seen(3.5)])
+    assert arm(cmds) == [ArmCommand(3.5, "invite")]
 
 
 # ---------------------------------------------------------------------------- determinism
@@ -600,6 +900,12 @@ def test_settings_are_validated() -> None:
         BehaviorSettings(invite_timeout_s=math.inf)
     with pytest.raises(ValueError, match="height_samples"):
         BehaviorSettings(height_samples=0)
+    with pytest.raises(ValueError, match="cannot be turned off"):
+        BehaviorSettings(closing_timeout_s=0.0)
+    with pytest.raises(ValueError, match="release_retry_s"):
+        BehaviorSettings(release_retry_s=math.nan)
+    with pytest.raises(ValueError, match="fault_hold_s"):
+        BehaviorSettings(fault_hold_s=-1.0)
 
 
 def test_unknown_gesture_labels_are_refused() -> None:
@@ -622,6 +928,7 @@ def _events(t0: float) -> st.SearchStrategy[list[Event]]:
         st.builds(lambda: ServicesReady(0.0)),
         st.builds(lambda n: ServiceLost(0.0, n), st.sampled_from(["arms", "perception"])),
         st.builds(lambda w: StaleInput(0.0, w), st.sampled_from(["chest", "perception"])),
+        st.builds(lambda n: StatusSeen(0.0, n), st.sampled_from(["sensor", "arms", "vision"])),
         st.builds(lambda k, r: ArmEvent(0.0, k, {"reason": r}), kinds, reasons),
     )
     user = st.builds(
@@ -677,6 +984,24 @@ def _assert_release_is_at_hand(state: BehaviorState, t: float) -> None:
     assert released(cmds)
 
 
+def _assert_no_dead_end(state: BehaviorState, t: float) -> None:
+    """RELEASING re-sends and faults without an answer; FAULT has a way out once the cause
+    is gone (services ready, arms at rest, the hold time over), and leaves with a rest."""
+    s = state.settings
+    if state.phase is Phase.RELEASING:
+        end = state.since + s.release_ack_timeout_s
+        after, cmds = feed(state, [Tick(max(t, end - 0.01)), Tick(max(t, end))])
+        assert released(cmds) and after.phase is Phase.FAULT
+    if state.phase is Phase.FAULT:
+        if state.release_sent is not None:
+            after, cmds = step(state, Tick(max(t, state.release_sent + s.fault_retry_s)))
+            assert released(cmds) or (after.phase is Phase.IDLE and arm(cmds, "rest"))
+        late = max(t, state.since + s.fault_hold_s)
+        events: list[Event] = [ServicesReady(t), ArmEvent(t, "at_rest"), Tick(late)]
+        after, cmds = feed(state, events)
+        assert after.phase is Phase.IDLE and arm(cmds, "rest")
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(START, SETTINGS, st.integers(0, 2**32), st.data())
 def test_no_reachable_state_can_trap_a_person(
@@ -693,3 +1018,16 @@ def test_no_reachable_state_can_trap_a_person(
         if released(cmds):
             assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
         _assert_release_is_at_hand(state, event.t + 0.05)
+        _assert_no_dead_end(state, event.t + 0.05)
+
+
+@pytest.mark.parametrize("phase", [Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING])
+def test_a_silent_perception_heartbeat_releases_within_half_a_second(phase: Phase) -> None:
+    """A frozen perception (or a silent chest) is seen before the slow status says so, and
+    before the baseline too: perception's heartbeat stops at once."""
+    state = reach(phase, NO_STALE)
+    t = HUG_T + 0.3
+    state, cmds = feed(state, [HeartbeatSeen(t, "perception"), *_ticks(t, t + 0.5)])
+    assert not released(cmds)
+    state, cmds = step(state, Tick(t + 0.55))
+    assert arm(cmds) == [ArmCommand(t + 0.55, "release", {"reason": "stale:perception"})]

@@ -6,17 +6,21 @@ import json
 import logging
 import math
 import subprocess
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from common import messages as msg
 from common.cli import main
 from common.config import ConfigError, Source, load
+from common.keys import Keys
 from services.behavior import core, eq3, mapping
 from services.behavior.shell import (
     BehaviorServiceSettings,
+    BehaviorShell,
     build_model,
     core_settings,
     prepare,
@@ -94,14 +98,17 @@ def test_wizard_requests_map_to_triggers(action: str) -> None:
     assert set(msg.WIZARD_ACTIONS) == set(core.WIZARD_ACTIONS)
 
 
-def _status(connected: bool = True, rate_low: bool = False) -> msg.SensorStatus:
+def _status(
+    connected: bool = True, rate_low: bool = False, rate_high: bool = False
+) -> msg.SensorStatus:
     return msg.SensorStatus(
         seq=1,
         t=1.0,
         port="/dev/ttyACM0",
         connected=connected,
-        rate_hz=22.5 if rate_low else 45.0,
+        rate_hz=22.5 if rate_low else 90.0 if rate_high else 45.0,
         rate_low=rate_low,
+        rate_high=rate_high,
         samples=100,
         parse_errors={},
     )
@@ -111,6 +118,7 @@ def test_chest_problems_are_named() -> None:
     assert mapping.chest_problem(_status()) is None
     assert "disconnected" in str(mapping.chest_problem(_status(connected=False)))
     assert "22.5 Hz" in str(mapping.chest_problem(_status(rate_low=True)))
+    assert "high (90.0 Hz)" in str(mapping.chest_problem(_status(rate_high=True)))
 
 
 # --------------------------------------------------------------------------- commands → messages
@@ -143,6 +151,7 @@ def _decision_from_a_hug(label: eq3.Gesture) -> core.Decision:
     b = core.Behavior(PAPER, core.BehaviorSettings(stale_after_s=None), seed=4)
     events: list[core.Event] = [
         core.ServicesReady(0.0),
+        core.UserGone(0.5),  # the personal space seen empty once
         core.UserSeen(0.9, True, 1.0, 1.7, False, True),  # invited
         core.UserSeen(1.0, True, 1.0, 1.7, False, True),  # standing, thinking it over
         core.UserSeen(1.1, True, 1.0, 1.7, True, True),  # starts walking in: consent
@@ -194,7 +203,7 @@ def test_clock_follows_the_latest_message_time_through_silence() -> None:
 
 
 def test_clock_never_goes_backwards() -> None:
-    clock = mapping.MessageClock(start_t=0.0, start_mono=0.0)
+    clock = mapping.MessageClock(start_t=9.9, start_mono=0.0)
     clock.observe(10.0, 0.0)
     assert clock.now(0.5) == 10.5
     clock.observe(10.1, 0.5)  # newer, but with more latency than the last
@@ -209,6 +218,59 @@ def test_a_replay_sets_its_own_time_line() -> None:
     clock.now(0.1)
     clock.observe(1_600_000_000.0, 0.2)
     assert math.isclose(clock.now(1.2), 1_600_000_001.0)
+
+
+def test_one_message_from_the_future_cannot_poison_the_clock() -> None:
+    """A SensorStatus stamped 9e10 once pushed the clock ahead for good: every invitation
+    timed out at once."""
+    clock = mapping.MessageClock(start_t=1000.0, start_mono=50.0)
+    clock.observe(1000.1, 50.1)
+    assert not clock.observe(9e10, 50.2)
+    assert math.isclose(clock.now(50.3), 1000.3)
+    assert clock.observe(1000.35, 50.4)
+    assert math.isclose(clock.now(51.4), 1001.35)
+    assert clock.refused == 1 and clock.reanchors == 0
+
+
+def test_not_even_as_the_first_message_of_the_clock() -> None:
+    clock = mapping.MessageClock(start_t=1000.0, start_mono=50.0)
+    assert not clock.observe(9e10, 50.0)
+    assert math.isclose(clock.now(51.0), 1001.0)
+    clock.observe(1000.9, 51.0)
+    assert math.isclose(clock.now(52.0), 1001.9)
+
+
+def test_messages_that_agree_on_a_time_line_ahead_move_the_clock_there() -> None:
+    """Not one message, but several in a row, in order: a clock that was really behind (the
+    host suspended, a replay skipping a long silence)."""
+    clock = mapping.MessageClock(start_t=1000.0, start_mono=0.0)
+    clock.observe(1000.0, 0.0)
+    assert [clock.observe(4600.0 + k * 0.1, 0.1 + k * 0.1) for k in range(3)] == [
+        False,
+        False,
+        True,
+    ]
+    assert math.isclose(clock.now(0.3), 4600.2) and clock.reanchors == 1
+    assert clock.observe(4600.3, 0.4) and math.isclose(clock.now(0.5), 4600.4)
+
+
+def test_interleaved_bad_messages_never_take_over_the_clock() -> None:
+    clock = mapping.MessageClock(start_t=1000.0, start_mono=0.0)
+    for k in range(50):
+        clock.observe(1000.0 + k * 0.1, k * 0.1)
+        clock.observe(9e10 + k * 0.1, k * 0.1 + 0.05)
+    assert math.isclose(clock.now(5.0), 1005.0) and clock.reanchors == 0
+
+
+@pytest.mark.parametrize("speed", [1.0, 20.0, 1000.0])
+def test_a_replay_at_any_speed_drives_the_clock(speed: float) -> None:
+    """A recording played fast: message time runs ahead of monotonic time, message by
+    message, and the clock follows it (SensorStatus every recorded second, say)."""
+    clock = mapping.MessageClock(start_t=2_000_000_000.0, start_mono=0.0)
+    for k in range(100):
+        assert clock.observe(1_600_000_000.0 + k, 1.0 + k / speed)
+    assert math.isclose(clock.now(1.0 + 99 / speed), 1_600_000_099.0)
+    assert clock.refused == 0
 
 
 # ---------------------------------------------------------------------------------- readiness
@@ -270,6 +332,39 @@ def test_zero_turns_a_safeguard_off() -> None:
     )
     c = core_settings(_settings(invite_timeout_s="12", stale_after_s="2.5"))
     assert (c.invite_timeout_s, c.stale_after_s) == (12.0, 2.5)
+
+
+def test_the_safety_rules_are_settings_and_stay_on_in_paper_mode() -> None:
+    env = {
+        "HUGGIEBOT_BEHAVIOR_CLOSING_TIMEOUT_S": "12",
+        "HUGGIEBOT_BEHAVIOR_RELEASE_RETRY_S": "0.25",
+        "HUGGIEBOT_BEHAVIOR_RELEASE_ACK_TIMEOUT_S": "2",
+        "HUGGIEBOT_BEHAVIOR_FAULT_RETRY_S": "0.5",
+        "HUGGIEBOT_BEHAVIOR_FAULT_HOLD_S": "3",
+        "HUGGIEBOT_BEHAVIOR_STATUS_STALE_S": "4",
+        "HUGGIEBOT_BEHAVIOR_HOLD_NEEDS": "sensor,arms",
+    }
+    c = core_settings(_settings(env))
+    assert (c.closing_timeout_s, c.release_retry_s, c.release_ack_timeout_s) == (12.0, 0.25, 2.0)
+    assert (c.fault_retry_s, c.fault_hold_s, c.status_stale_s) == (0.5, 3.0, 4.0)
+    assert c.hold_needs == ("sensor", "arms")
+    paper = core_settings(_settings(env, paper_mode="true"))
+    assert (paper.closing_timeout_s, paper.hold_needs) == (12.0, ("sensor", "arms"))
+    assert paper.stale_after_s is None  # the convenience is off, the safety rules are not
+
+
+@pytest.mark.parametrize(
+    ("over", "needle"),
+    [
+        ({"closing_timeout_s": "0"}, "--closing-timeout-s"),
+        ({"release_retry_s": "0"}, "--release-retry-s"),
+        ({"status_stale_s": "0.1"}, "--status-stale-s"),
+        ({"hold_needs": "Sensor!"}, "service name"),
+    ],
+)
+def test_the_safety_rules_cannot_be_turned_off(over: dict[str, str], needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle):
+        _settings(None, **over)
 
 
 def test_settings_come_from_the_environment() -> None:
@@ -410,3 +505,178 @@ def test_a_failing_espeak_falls_back_to_the_log(caplog: pytest.LogCaptureFixture
     with caplog.at_level(logging.INFO):
         speaker.say("hi")
     assert "espeak-ng failed" in caplog.text and "hi" in caplog.text
+
+
+# ------------------------------------------------------------------ the shell, without a bus
+
+
+@dataclass
+class FakePublisher:
+    key: str
+    critical: bool
+    sent: list[Any] = field(default_factory=list)
+    seq: int = 0
+
+    def next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def put(self, m: Any) -> None:
+        self.sent.append(m)
+
+
+@dataclass
+class FakeService:
+    """Records what the shell declares, as the runtime would take it."""
+
+    name: str = "behavior"
+    keys: Keys = field(default_factory=lambda: Keys("huggie"))
+    publishers: dict[str, FakePublisher] = field(default_factory=dict)
+    subscriptions: dict[str, tuple[Callable[..., None], bool]] = field(default_factory=dict)
+    timers: list[tuple[float, Callable[[], None], bool]] = field(default_factory=list)
+    watchers: list[bool] = field(default_factory=list)
+    safe_actions: list[Callable[[str], None]] = field(default_factory=list)
+    starts: list[Callable[[], None]] = field(default_factory=list)
+    status_detail: Callable[[], dict[str, Any]] = dict
+
+    def publisher(self, key: str, _type: type, *, critical: bool = False) -> FakePublisher:
+        self.publishers[key] = FakePublisher(key, critical)
+        return self.publishers[key]
+
+    def subscribe(
+        self, key: str, _type: type, handler: Callable[..., None], *, critical: bool = False
+    ) -> None:
+        self.subscriptions[key] = (handler, critical)
+
+    def every(self, period_s: float, fn: Callable[[], None], *, critical: bool = False) -> None:
+        self.timers.append((period_s, fn, critical))
+
+    def watch_alive(
+        self, _handler: Callable[[str, bool], None], pattern: str = "*", *, critical: bool = False
+    ) -> None:
+        self.watchers.append(critical)
+
+    def on_failure(self, fn: Callable[[str], None]) -> None:
+        self.safe_actions.append(fn)
+
+    def on_start(self, fn: Callable[[], None]) -> None:
+        self.starts.append(fn)
+
+    def stop(self) -> None:
+        pass
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.mono = 100.0
+
+    def __call__(self) -> float:
+        return self.mono
+
+
+def _shell(wizard: bool = False) -> tuple[BehaviorShell, FakeService, Clock]:
+    service, clock = FakeService(), Clock()
+    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), speak="log", wizard=wizard))
+    shell = BehaviorShell(
+        service,  # type: ignore[arg-type]
+        prepared,
+        Speaker("log"),
+        mono=clock,
+        wall=lambda: 1_700_000_000.0 + clock.mono,
+        run_id="abc123",
+    )
+    return shell, service, clock
+
+
+def test_what_keeps_a_person_safe_is_critical() -> None:
+    shell, service, _ = _shell(wizard=True)
+    k = service.keys
+    critical = {key for key, (_, crit) in service.subscriptions.items() if crit}
+    assert critical == {
+        k.arms_event,
+        k.perception_contact,
+        k.perception_gesture,
+        k.chest_status,
+        k.status(),
+        k.heartbeat("perception"),
+        k.behavior_wizard,
+    }
+    assert not service.subscriptions[k.vision_user][1]
+    assert service.watchers == [True]
+    assert [(period, crit) for period, _, crit in service.timers] == [(0.05, True)]
+    assert service.publishers[k.arms_command].critical
+    assert service.publishers[k.heartbeat("behavior")].critical
+    assert service.safe_actions == [shell.safe_release]
+
+
+def test_the_safe_action_releases_without_the_core() -> None:
+    shell, service, _ = _shell()
+
+    def broken(_event: core.Event) -> tuple[core.Command, ...]:
+        raise RuntimeError("the core is what is broken")
+
+    shell.behavior.handle = broken  # type: ignore[method-assign]
+    shell.safe_release("critical handler failed")
+    [m] = service.publishers[service.keys.arms_command].sent
+    assert isinstance(m, msg.ArmCommand)
+    assert (m.kind, m.params, m.id) == ("release", {"reason": "behavior_failure"}, "abc123-b1")
+
+
+def _service_status(service: str, t: float) -> msg.ServiceStatus:
+    return msg.ServiceStatus(
+        seq=1,
+        t=t,
+        service=service,
+        state="running",
+        uptime_s=1.0,
+        received=0,
+        published=0,
+        dropped_invalid=0,
+        dropped_overflow=0,
+        handler_errors=0,
+        detail={},
+    )
+
+
+def test_statuses_of_hold_needs_reach_the_core_and_our_own_is_skipped() -> None:
+    shell, _, _ = _shell()
+    for name in ("sensor", "vision", "behavior"):
+        shell.on_status(_service_status(name, 1_700_000_100.0), f"huggie/status/{name}")
+    assert shell.behavior.state.status_seen == (("sensor", 1_700_000_100.0),)
+    assert shell.handled == 1
+
+
+def test_the_heartbeat_follows_the_ticks_at_most_every_tenth_of_a_second() -> None:
+    shell, service, clock = _shell()
+    beats = service.publishers[service.keys.heartbeat("behavior")].sent
+    for _ in range(10):  # one second of 20 Hz Ticks
+        shell.tick()
+        clock.mono += 0.05
+    assert len(beats) == 5
+    assert [b.handled for b in beats] == [1, 3, 5, 7, 9]  # every Tick is an event handled
+    assert {b.service for b in beats} == {"behavior"}
+    assert [b.seq for b in beats] == [1, 2, 3, 4, 5]
+
+
+def test_no_heartbeat_when_the_core_raises() -> None:
+    shell, service, _ = _shell()
+
+    def broken(_event: core.Event) -> tuple[core.Command, ...]:
+        raise RuntimeError("bug")
+
+    shell.behavior.handle = broken  # type: ignore[method-assign]
+    with pytest.raises(RuntimeError):
+        shell.tick()
+    assert not service.publishers[service.keys.heartbeat("behavior")].sent
+
+
+def test_a_status_stamped_in_the_future_cannot_hide_a_silent_service() -> None:
+    """The clock refuses a time far ahead; the shell then gives the core the clock's now, so
+    the status still counts once, but its bad stamp does not keep the service fresh."""
+    shell, _, clock = _shell()
+    now = shell.clock.now(clock.mono)
+    shell.on_status(_service_status("sensor", now + 60.0), "huggie/status/sensor")
+    [(name, seen)] = shell.behavior.state.status_seen
+    assert name == "sensor" and seen < now + 1.0
+    clock.mono += 3.0
+    assert core.silent_services(shell.behavior.state, shell.clock.now(clock.mono)) == ("sensor",)

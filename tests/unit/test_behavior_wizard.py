@@ -181,6 +181,16 @@ def test_release_ends_a_wizard_gesture_at_once(action: WizardAction) -> None:
     assert state.phase is Phase.RELEASING
 
 
+def test_an_operators_release_is_resent_until_the_arms_answer() -> None:
+    state, _ = ask(wizard_hug(), HUG_T + 0.5, "release")
+    state, cmds = feed(state, [Tick(HUG_T + 0.8), Tick(HUG_T + 1.0)])
+    assert arm(cmds) == [ArmCommand(HUG_T + 1.0, "release", {"reason": "wizard", "retry": 1})]
+    state, cmds = ask(state, HUG_T + 1.2, "release")  # asked again: sent again at once
+    assert arm(cmds) == [ArmCommand(HUG_T + 1.2, "release", {"reason": "wizard"})]
+    state, _ = step(state, ArmEvent(HUG_T + 1.4, "released", {"reason": "command"}))
+    assert state.phase is Phase.IDLE
+
+
 def test_release_request_lowers_an_invitation_and_is_refused_when_idle() -> None:
     state, _ = feed(initial_state(PAPER, WIZ), SCRIPT[Phase.INVITING])
     state, cmds = ask(state, 3.0, "release")
