@@ -30,6 +30,7 @@ from common.keys import Keys
 from common.messages import (
     ArmCommand,
     ArmEvent,
+    Heartbeat,
     JointCommand,
     JointFeedback,
     ServiceStatus,
@@ -104,19 +105,8 @@ class Stand:
     def heartbeat(self) -> None:
         self.seq += 1
         self.tx.put(
-            KEYS.status("behavior"),
-            ServiceStatus(
-                seq=self.seq,
-                t=time.time(),
-                service="behavior",
-                state="running",
-                uptime_s=0.0,
-                received=0,
-                published=0,
-                dropped_invalid=0,
-                dropped_overflow=0,
-                detail={},
-            ),
+            KEYS.heartbeat("behavior"),
+            Heartbeat(seq=self.seq, t=time.time(), service="behavior", handled=self.seq),
         )
 
     def person(self, lean_n: float) -> None:

@@ -28,6 +28,7 @@ import numpy as np
 
 from common import logs
 from common.config import Source
+from common.fields import Scalar
 from common.messages import (
     ArmEvent,
     BehaviorState,
@@ -36,6 +37,7 @@ from common.messages import (
     SensorStatus,
     ServiceStatus,
     SimPerson,
+    SimTruth,
     Speech,
 )
 from common.runtime import Service, ServiceSettings
@@ -43,7 +45,7 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
 from sim.chestboard import FakeChestBoard
-from sim.world import Story
+from sim.world import Pace, Story
 
 log = logging.getLogger("huggiebot.sim")
 
@@ -67,6 +69,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="gesture model; trained on a simulated corpus first if missing",
     )
     parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a quicker world: faster walking, short gaps, one gesture per hug (tests, demos)",
+    )
+    parser.add_argument(
         "--only-chest",
         action="store_true",
         help="only the chest: fake board, sensor and perception",
@@ -88,6 +95,7 @@ class Child:
             self.popen = subprocess.Popen(
                 self.args, env=self.env, stdout=out, stderr=out, stdin=subprocess.DEVNULL
             )
+        log.info("started %s (pid %d)", self.name, self.popen.pid)
 
     def stop(self) -> None:
         if self.popen is not None and self.popen.poll() is None:
@@ -113,7 +121,7 @@ class Dashboard:
         if self.behavior is not None:
             parts.append(f"robot: {self.behavior.state}")
         if self.sensor is not None:
-            low = " LOW" if self.sensor.rate_low else ""
+            low = " LOW" if self.sensor.rate_low else " HIGH" if self.sensor.rate_high else ""
             parts.append(f"chest {self.sensor.rate_hz:4.1f} Hz{low}")
         else:
             parts.append("chest: -")
@@ -177,8 +185,10 @@ class World:
         keys = service.keys
         self.frames = service.publisher(keys.camera_depth, DepthFrame)
         self.person = service.publisher(keys.sim_person, SimPerson)
+        self.truth = service.publisher(keys.sim_truth, SimTruth)
         service.subscribe(keys.behavior_say, Speech, self.on_speech)
         service.subscribe(keys.arms_event, ArmEvent, self.on_arm_event)
+        service.subscribe(keys.sim_truth, SimTruth, self.on_truth)
         service.every(0.1, self.tick)
         service.thread(self.film, name="camera")
 
@@ -205,6 +215,11 @@ class World:
             reason = msg.detail.get("reason")
             self.story.arm_event(self.now(), msg.kind, reason if isinstance(reason, str) else "")
 
+    def on_truth(self, msg: SimTruth, _key: str) -> None:
+        if msg.label == "arms":
+            with self.lock:
+                self.story.touch(self.now(), bool(msg.fields.get("touches")))
+
     def tick(self) -> None:
         with self.lock:
             self.story.advance(self.now())
@@ -220,6 +235,7 @@ class World:
                 guest.number if guest else -1,
                 len(guest.visitor.waypoints) if guest else 0,
             )
+            visitor = self._visitor_truth()
             if path_version != self._shown:
                 self._shown = path_version
                 self.camera.scenario = (
@@ -236,6 +252,21 @@ class World:
                 lean_n=lean,
             )
         )
+        self.truth.put(
+            SimTruth(seq=self.truth.next_seq(), t=time.time(), label="visitor", fields=visitor)
+        )
+
+    def _visitor_truth(self) -> dict[str, Scalar]:
+        """Who is there and, once hugging, when they want out (Unix time), for tests."""
+        story, guest = self.story, self.story.guest
+        wish = guest.wish_at if guest is not None else float("inf")
+        return {
+            "visitor": guest.number if guest else 0,
+            "stage": story.stage.value,
+            "hugs": story.hugs,
+            "leans_back": bool(guest and guest.leans_back),
+            "wish_t": time.time() + wish - self.now() if wish != float("inf") else None,
+        }
 
     def film(self, stop: threading.Event) -> None:
         period = 1.0 / CAMERA_HZ
@@ -259,7 +290,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
     ensure_model(args.model)
     workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
     service = Service("sim", settings)
-    story = Story(seed=args.seed)
+    story = Story(seed=args.seed, pace=Pace.quick() if args.quick else Pace())
     world = World(service, story, workdir / "huggiechest")
     dash = Dashboard()
     keys = service.keys

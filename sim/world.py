@@ -12,6 +12,9 @@ touch model: a baseline hold, a few gestures, hands off), and leave once the arm
 A visitor nobody invites, or whose hug never closes, gives up and leaves. About one visitor
 in three ends the hug by leaning back against the arms instead of letting go first, the
 paper's second way out, which the arms must answer with a torque release.
+
+``Pace.quick()`` keeps the story but shortens its waits (faster walking, short gaps, one
+gesture per hug) for tests and demos; the robot's side is unchanged.
 """
 
 from __future__ import annotations
@@ -37,6 +40,21 @@ LEAN_RAMP_N_PER_S = 200.0
 LEAN_MAX_N = 400.0
 
 
+@dataclass(frozen=True)
+class Pace:
+    """How fast the world moves between the robot's actions."""
+
+    between_visitors_s: tuple[float, float] = BETWEEN_VISITORS_S
+    walk_mps: float = 1.0
+    reaction_s: tuple[float, float] = (0.5, 1.5)
+    bouts: int | None = None
+    """Gestures per hug (None: the touch model's natural number)."""
+
+    @classmethod
+    def quick(cls) -> Pace:
+        return cls(between_visitors_s=(0.5, 1.5), walk_mps=1.8, reaction_s=(0.3, 0.6), bouts=1)
+
+
 class Stage(enum.StrEnum):
     AWAY = "away"
     ARRIVING = "arriving"
@@ -60,11 +78,18 @@ class Guest:
     hug: HugTrace | None = None
     hug_started: float = 0.0
     lean_at: float = float("inf")
+    hands_off_at: float = float("inf")
+
+    @property
+    def wish_at(self) -> float:
+        """When the visitor wants out: hands off the back, or leaning back, whichever first."""
+        return min(self.lean_at, self.hands_off_at)
 
 
 @dataclass
 class Story:
     seed: int = 0
+    pace: Pace = field(default_factory=Pace)
     stage: Stage = Stage.AWAY
     since: float = 0.0
     next_visit: float = 2.0
@@ -73,6 +98,11 @@ class Story:
     hugs: int = 0
     invited: bool = False
     log: list[str] = field(default_factory=list)
+    arms_touching: bool | None = None
+    """Whether an arm touches the visitor (from the arm simulator), None if nobody says: a
+    visitor held by arms that say they let go but still press on them cannot walk away."""
+    let_go: str | None = None
+    """The arms said they opened; the visitor leaves as soon as they no longer touch them."""
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.seed, 7])
@@ -88,22 +118,36 @@ class Story:
 
     def _approach(self, t: float) -> None:
         assert self.guest is not None
-        reaction = float(self.rng.uniform(0.5, 1.5))
-        speed = float(self.rng.uniform(0.8, 1.1))
+        reaction = float(self.rng.uniform(*self.pace.reaction_s))
+        speed = float(self.rng.uniform(0.8, 1.1)) * self.pace.walk_mps
         self.guest.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
         self._to(t, Stage.APPROACHING, f"accepts the invitation after {reaction:.1f} s")
 
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:
         if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
             g = self.guest
-            g.hug = simulate_hug(g.toucher, natural_hug_script(g.toucher, self.rng), self.rng)
+            script = natural_hug_script(g.toucher, self.rng, self.pace.bouts)
+            g.hug = simulate_hug(g.toucher, script, self.rng)
             g.hug_started = t
+            on = np.flatnonzero(g.hug.contact)
+            if len(on):
+                g.hands_off_at = t + (int(on[-1]) + 1) / 45.0  # as touch_sample plays it
             if g.leans_back:
                 g.lean_at = t + 0.6 * float(g.hug.t[-1])
             self.hugs += 1
             self._to(t, Stage.HUGGING, "the arms closed")
         elif kind in ("released", "at_rest") and self.stage is Stage.HUGGING:
-            self._leave(t, f"the arms opened ({kind}{': ' + reason if reason else ''})")
+            self.let_go = (
+                self.let_go or f"the arms opened ({kind}{': ' + reason if reason else ''})"
+            )
+            if not self.arms_touching:
+                self._leave(t, self.let_go)
+
+    def touch(self, t: float, touching: bool) -> None:
+        """What the arm simulator says about its contacts with the visitor."""
+        self.arms_touching = touching
+        if self.let_go is not None and not touching and self.stage is Stage.HUGGING:
+            self._leave(t, self.let_go)
 
     # time --------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
@@ -127,7 +171,7 @@ class Story:
                 self._leave(t, "the arms did not open after the hands left")
         elif self.stage is Stage.LEAVING and g and abs(g.visitor.position(t)[0]) >= 4.4:
             self.guest = None
-            self.next_visit = t + float(self.rng.uniform(*BETWEEN_VISITORS_S))
+            self.next_visit = t + float(self.rng.uniform(*self.pace.between_visitors_s))
             self._to(t, Stage.AWAY, "gone")
 
     # outputs -----------------------------------------------------------------------------
@@ -138,8 +182,8 @@ class Story:
     def lean_n(self, t: float) -> float:
         """How hard the visitor leans back against the arms now (0 = standing in the hug)."""
         g = self.guest
-        if self.stage is not Stage.HUGGING or g is None or t < g.lean_at:
-            return 0.0
+        if self.stage is not Stage.HUGGING or g is None or t < g.lean_at or self.let_go:
+            return 0.0  # once the arms give, they stop pushing and step back
         return min(LEAN_MAX_N, LEAN_RAMP_N_PER_S * (t - g.lean_at))
 
     def touch_sample(self, t: float) -> tuple[float, int] | None:
@@ -162,7 +206,7 @@ class Story:
         toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
         visitor = Visitor(body)
         leans_back = bool(self.rng.random() < LEAN_BACK_SHARE)
-        visitor.arrive(t, z=INVITE_STOP_M, speed_mps=1.0)
+        visitor.arrive(t, z=INVITE_STOP_M, speed_mps=self.pace.walk_mps)
         girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
         self.guest = Guest(self.visitors, body, girth, toucher, visitor, leans_back)
         style = ", will lean back to end the hug" if leans_back else ""
@@ -171,8 +215,9 @@ class Story:
         )
 
     def _leave(self, t: float, why: str) -> None:
+        self.let_go = None
         if self.guest is not None:
-            self.guest.visitor.leave(t + 0.5)
+            self.guest.visitor.leave(t + 0.5, speed_mps=self.pace.walk_mps)
         self._to(t, Stage.LEAVING, why)
 
     def _to(self, t: float, stage: Stage, why: str) -> None:

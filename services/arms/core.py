@@ -6,7 +6,14 @@ its loop clock) into every call.
     embraced --gesture--> gesture --done--> embraced      (rub, pat, fixed squeeze)
     embraced --squeeze_start--> squeezing --squeeze_stop--> embraced   (held squeeze)
     closing/embraced/gesture/squeezing --lean back | release | watchdog--> releasing --> rest
-    any --estop--> stopped --rest--> moving --> rest;  feedback lost --> fault --rest--> ...
+    any --estop--> stopped (still, then opens slowly) --rest--> moving --> rest
+    any --feedback lost or implausible, tracking lost--> fault (silent) --feedback back--> ...
+        ... releasing --> rest (or rest at once, if the arms are there)
+
+The safe state is open: every failure ends with the arms open. A fault sends nothing, so the
+driver, which hears no command, opens the arms by itself (the driver contract, docs/arms.md);
+once feedback is fresh and plausible again for ``recover_s`` the controller opens them itself
+and goes to rest. ``release`` is accepted in every phase and always answered ``released``.
 
 Every move is a jerk-limited reference (``motion``) plus gesture offsets (``gestures``); the
 velocity sent is the reference's velocity plus ``position_gain`` times its position error.
@@ -28,6 +35,7 @@ from services.arms.limits import (
     ARMS,
     ELBOW,
     INVOLVED,
+    LIFT,
     SHAPE,
     SHOULDER,
     VELOCITY_LIMITS,
@@ -36,15 +44,21 @@ from services.arms.limits import (
     outside_limits,
     too_fast,
 )
-from services.arms.motion import JerkLimitedReference, joint_delta
+from services.arms.motion import JerkLimitedReference, joint_delta, wrap_deg
+from services.arms.release import ReleaseThreshold
 from services.arms.settings import ArmsSettings
 
 HOLDING = frozenset({"closing", "embraced", "gesture", "squeezing"})
 """Phases in which the arms are around (or closing on) a person."""
 QUIET_GRACE_S = 5.0
-"""With the arms parked (or stopped), feedback may pause this long before it is a fault: at
-start-up the driver may come up later, and a short gap harms nobody when nothing moves."""
+"""With the arms at rest, feedback may pause this long before it is a fault: a short gap
+harms nobody when nothing moves and nobody is held."""
 AT_POSE_DEG = 3.0
+OPEN_DEG = 2.0
+"""Raised arms no further inward than this of the hug request pose are open."""
+RAISED_DEG = 20.0
+"""An arm lifted this far above rest may be around a person; lower, it hangs at the side."""
+WAITING = "waiting for joint feedback from the arm driver"
 PLAUSIBLE_HEIGHT_M = (0.5, 2.6)
 
 
@@ -69,6 +83,11 @@ class Feedback:
     angles_deg: Pose
     torques_nm: Pose
     age_s: tuple[float, float]
+    stamps: tuple[float, float] | None = None
+    """When each arm's reading arrived; a tick that finds the same stamp saw no new reading
+    (None: every step brings new readings, as in lockstep simulations)."""
+    implausible: str | None = None
+    """Why a reading since the last step was refused as impossible, if one was."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +96,8 @@ class Output:
     phase: str
     events: list[Event]
     reference_deg: Pose | None
+    send: bool = True
+    """False: send the driver nothing, so that it opens the arms on its own."""
 
 
 class ArmController:
@@ -84,8 +105,13 @@ class ArmController:
 
     def __init__(self, settings: ArmsSettings, now: float) -> None:
         self.s = settings
-        self.phase = "stopped"
+        self.phase = "fault"
+        self.fault_reason = WAITING
         self.last_fresh_s = now
+        self.last_bad_s = -math.inf
+        self.last_stamps: tuple[float, float] | None = None
+        self.tracking_since: float | None = None
+        self.estop_open_at: float | None = None
         self.last_step_s: float | None = None
         self.ref: JerkLimitedReference | None = None
         self.measured: Pose | None = None
@@ -108,12 +134,12 @@ class ArmController:
         thresholds[:, SHOULDER] = settings.stop_shoulder_nm
         thresholds[:, ELBOW] = settings.stop_elbow_nm
         self.contact = ContactStop(thresholds, settings.stop_window)
+        self.release = ReleaseThreshold(settings)
         self._events: list[Event] = []
-        self.fault_reason = ""
 
     # ------------------------------------------------------------------ inputs from the shell
     def heartbeat(self, now: float) -> None:
-        """The behavior service is alive (its status or a command arrived)."""
+        """The behavior service's logic is working (its heartbeat or a command arrived)."""
         self.last_heartbeat_s = max(self.last_heartbeat_s, now)
         self.behavior_gone = False
 
@@ -146,16 +172,26 @@ class ArmController:
         """One control period: safety rules first, then progress, then the velocity command."""
         dt = self._dt(now)
         self._take_feedback(now, feedback)
-        if self.phase in ("stopped", "fault") or not self.fresh or self.ref is None:
+        if self.phase == "fault" or self.ref is None:
+            return self._silent_output()
+        if not self.fresh:
             return self._idle_output()
-        if self.phase in HOLDING:
+        self.release.note(now, self.torques)
+        if self.phase == "stopped":
+            self._stopped(now)
+            if not self.waypoints:
+                return self._idle_output()
+        elif self.phase in HOLDING:
             self._safety(now)
         if self.phase == "closing":
             self._closing(now)
         self._gestures(now)
         self.ref.step(dt)
         self._arrivals(now)
-        return self._drive(now)
+        out = self._drive(now)
+        if self._tracking_lost(now, out):
+            return self._silent_output()
+        return out
 
     # ---------------------------------------------------------------------------- feedback
     def _dt(self, now: float) -> float:
@@ -165,39 +201,66 @@ class ArmController:
 
     def _take_feedback(self, now: float, fb: Feedback | None) -> None:
         fresh = fb is not None and max(fb.age_s) <= self.s.feedback_timeout_s
+        if fb is not None and fb.implausible is not None:
+            self._bad(now, f"implausible joint feedback: {fb.implausible}")
+            fresh = False
+        new = (True, True)
         if fb is not None and fresh:
             self.measured = fb.angles_deg.astype(np.float64)
             self.torques = fb.torques_nm.astype(np.float64)
             self.last_fresh_s = now
-        if fresh and self.ref is None:
-            self._first_feedback()
-        elif not fresh:
-            quiet = self.phase in ("rest", "stopped")
-            if not quiet or now - self.last_fresh_s > QUIET_GRACE_S:
-                self._lost_feedback(fb)
+            if fb.stamps is not None:
+                last = self.last_stamps
+                new = (
+                    (True, True)
+                    if last is None
+                    else (fb.stamps[0] != last[0], fb.stamps[1] != last[1])
+                )
+                self.last_stamps = fb.stamps
+        elif (fb is None or fb.implausible is None) and (
+            self.phase != "rest" or now - self.last_fresh_s > QUIET_GRACE_S
+        ):
+            self._bad(now, _lost_why(fb))
         self.fresh = fresh
+        self.new_readings = new
+        if self.phase == "fault" and fresh and now - self.last_bad_s >= self.s.recover_s:
+            self._recover()
 
-    def _first_feedback(self) -> None:
-        assert self.measured is not None
-        self.ref = JerkLimitedReference(self.measured, self.s.accel_dps2, self.s.jerk_dps3)
-        at_rest = np.abs(joint_delta(poses.REST, self.measured)).max() <= AT_POSE_DEG
-        if self.phase in ("stopped", "fault"):
-            self.phase = "rest" if at_rest else "stopped"
-            self.fault_reason = ""
-
-    def _lost_feedback(self, fb: Feedback | None) -> None:
+    def _bad(self, now: float, why: str) -> None:
+        """Feedback cannot be trusted: a fault, which sends nothing (the driver then opens)."""
+        self.last_bad_s = now
         if self.phase == "fault":
             return
-        if fb is None:
-            why = "no joint feedback from the arm driver"
-        else:
-            arm = ARMS[int(np.argmax(fb.age_s))]
-            why = f"no joint feedback from the {arm} arm for {max(fb.age_s):.2f} s"
         was_holding = self.phase in HOLDING
         self._clear_motion()
         self.phase = "fault"
         self.fault_reason = why
+        self.tracking_since = None
+        self.estop_open_at = None
         self._emit("fault", self.hold_id if was_holding else self.plan_id, reason=why)
+
+    def _recover(self) -> None:
+        """Feedback is back and believable: open from wherever the arms are, then rest."""
+        assert self.measured is not None
+        after = self.fault_reason
+        self.fault_reason = ""
+        self.ref = JerkLimitedReference(self.measured, self.s.accel_dps2, self.s.jerk_dps3)
+        if at_pose(self.measured, poses.REST):
+            self.phase = "rest"
+            if after != WAITING:
+                self._emit("at_rest", "", after=after)
+            return
+        reason = "startup" if after == WAITING else "recovered"
+        self.ref.accel, self.ref.jerk = self.s.release_accel_dps2, self.s.release_jerk_dps3
+        self.phase = "releasing"
+        self.plan_id = ""
+        self.waypoints = poses.opening_waypoints(self.measured)
+        self._head_for(self.waypoints[0])
+        self._emit("released", self.hold_id, reason=reason, after=after)
+
+    def _silent_output(self) -> Output:
+        events, self._events = self._events, []
+        return Output(np.zeros(SHAPE), self.phase, events, None, send=False)
 
     def _idle_output(self) -> Output:
         if self.ref is not None and self.measured is not None and self.fresh:
@@ -205,23 +268,71 @@ class ArmController:
         events, self._events = self._events, []
         return Output(np.zeros(SHAPE), self.phase, events, None)
 
+    def _tracking_lost(self, now: float, out: Output) -> bool:
+        """The arm is not where it is driven to be, for longer than a stall or a hiccup: the
+        feedback or the driver is wrong, and nothing it does can be trusted."""
+        assert self.measured is not None
+        if out.reference_deg is None:
+            return False
+        error = np.abs(joint_delta(out.reference_deg, self.measured))
+        if float(error.max()) <= self.s.tracking_fault_deg:
+            self.tracking_since = None
+            return False
+        if self.tracking_since is None:
+            self.tracking_since = now
+        if now - self.tracking_since < self.s.tracking_fault_s:
+            return False
+        arm, joint = (int(i) for i in np.unravel_index(int(np.argmax(error)), SHAPE))
+        self._bad(
+            now,
+            f"{joint_label(arm, joint)} is {float(error[arm, joint]):.1f}° from where it is "
+            f"driven for {now - self.tracking_since:.2f} s",
+        )
+        self._events = out.events + self._events
+        return True
+
     # ----------------------------------------------------------------------------- safety
     def _safety(self, now: float) -> None:
-        silent = now - self.last_heartbeat_s
-        if self.behavior_gone or silent > self.s.watchdog_s:
-            why = "token gone" if self.behavior_gone else f"silent for {silent:.1f} s"
+        why = self._watchdog(now)
+        if why is not None:
             self._release(now, "watchdog", {"behavior": why})
             return
-        gesturing = self.discrete is not None or self.held is not None
-        limit = self.s.release_gesture_nm if gesturing else self.s.release_nm
-        lean = lean_back(self.torques, limit)
+        lean = lean_back(self.torques, self.release.limits(now))
         if lean is not None:
             self._release(now, "torque", lean.detail())
+
+    def _watchdog(self, now: float) -> str | None:
+        """Why behavior can no longer be trusted with the person, or None."""
+        silent = now - self.last_heartbeat_s
+        if self.behavior_gone:
+            return "token gone"
+        return f"silent for {silent:.1f} s" if silent > self.s.watchdog_s else None
+
+    def _stopped(self, now: float) -> None:
+        """After an emergency stop: stand still a moment, then open slowly (at once if the
+        person leans back), and hold there until ``rest``."""
+        assert self.measured is not None
+        if self.estop_open_at is None:
+            return
+        leaning = lean_back(self.torques, np.full(SHAPE, self.s.release_nm)) is not None
+        if now >= self.estop_open_at or leaning:
+            self._open_in_place(self.s.estop_open_dps)
+
+    def _open_in_place(self, speed_dps: float) -> None:
+        """Open to the hug request at the arms' lift, staying in this phase (stopped)."""
+        assert self.ref is not None and self.measured is not None
+        self.estop_open_at = None
+        if is_open(self.measured):
+            return
+        self.ref.reset(self.measured)
+        self.ref.accel, self.ref.jerk = self.s.accel_dps2, self.s.jerk_dps3
+        self.waypoints = poses.opening_waypoints(self.measured)[:1]
+        self._head_for(self.waypoints[0], speed_dps)
 
     # ---------------------------------------------------------------------------- closing
     def _closing(self, now: float) -> None:
         assert self.ref is not None and self.measured is not None
-        for arm, joint, mean in self.contact.update(self.torques):
+        for arm, joint, mean in self.contact.update(self.torques, self.new_readings):
             if self.stopped[arm, joint]:
                 continue
             self.stopped[arm, joint] = True
@@ -279,6 +390,8 @@ class ArmController:
             track: OffsetTrack | None = getattr(self, attr)
             if track is not None and track.finished(now):
                 setattr(self, attr, None)
+                if attr == "held":
+                    self.release.squeeze_ended()
                 self._emit(
                     "gesture_finished",
                     getattr(self, id_attr),
@@ -301,7 +414,7 @@ class ArmController:
     # --------------------------------------------------------------------------- arrivals
     def _arrivals(self, now: float) -> None:
         assert self.ref is not None
-        if self.phase not in ("moving", "inviting", "releasing") or not self.waypoints:
+        if self.phase not in ("moving", "inviting", "releasing", "stopped") or not self.waypoints:
             return
         last = len(self.waypoints) == 1
         if not last and self._near_waypoint(np.ones(SHAPE, dtype=bool)):
@@ -313,6 +426,8 @@ class ArmController:
         self.waypoints = []
         if self.phase == "inviting":
             self._emit("invite_reached", self.plan_id)
+            return
+        if self.phase == "stopped":
             return
         self.ref.accel, self.ref.jerk = self.s.accel_dps2, self.s.jerk_dps3
         self.phase = "rest"
@@ -330,11 +445,11 @@ class ArmController:
         return Output(velocity, self.phase, events, reference)
 
     # ---------------------------------------------------------------------------- planning
-    def _head_for(self, target: Pose) -> None:
+    def _head_for(self, target: Pose, speed_dps: float | None = None) -> None:
         assert self.ref is not None
         goal = target.copy()
         goal[self.stopped] = self.ref.target[self.stopped]
-        self.ref.go(goal, np.full(SHAPE, self.s.cruise_dps))
+        self.ref.go(goal, np.full(SHAPE, speed_dps or self.s.cruise_dps))
 
     def _plan(self, phase: str, cmd: Command, waypoints: list[Pose]) -> None:
         assert self.ref is not None
@@ -349,6 +464,7 @@ class ArmController:
         self.stopped[:] = False
         self.stop_detail = {}
         self.contact.clear()
+        self.release.clear()
 
     def _fold_offsets(self, now: float) -> None:
         """Make the running gestures part of the reference, so dropping them is smooth."""
@@ -384,18 +500,26 @@ class ArmController:
     def _refusal(self, cmd: Command) -> str | None:
         """Why a command cannot be carried out now, or None (phase rules only; the plans'
         own limit checks come in each handler)."""
-        if cmd.kind == "estop":
+        if cmd.kind in ("estop", "release"):
             return None
         if not hasattr(self, f"_on_{cmd.kind}"):
             return f"unknown command {cmd.kind!r}"
-        if self.ref is None or not self.fresh:
-            return self.fault_reason or "no joint feedback from the arm driver"
+        if self.phase == "fault" or self.ref is None:
+            return (
+                f"fault ({self.fault_reason}): the arms open and rest by themselves once it clears"
+            )
+        if not self.fresh:
+            return "no joint feedback from the arm driver"
         if self.phase == "stopped" and cmd.kind != "rest":
             return "emergency stop: send rest to re-arm"
-        if self.phase == "fault" and cmd.kind not in ("rest", "release"):
-            return f"fault ({self.fault_reason}): send rest or release to re-arm"
         if cmd.kind in ("invite", "embrace") and self.phase in HOLDING:
             return f"holding a person ({self.phase}): release first"
+        if (
+            cmd.kind in ("invite", "embrace")
+            and self.phase == "releasing"
+            and len(self.waypoints) > 1
+        ):
+            return "letting someone go: wait until the arms are open"
         if cmd.kind in ("gesture", "squeeze_start") and self.phase not in HOLDING - {"closing"}:
             return f"not embracing anyone (phase {self.phase})"
         return None
@@ -415,14 +539,18 @@ class ArmController:
 
     # ---------------------------------------------------------------------------- commands
     def _on_estop(self, cmd: Command, now: float) -> list[Event]:
+        """Stop every joint now; after ``estop_open_after_s`` open slowly, so nobody stays
+        held by a stopped robot. In a fault the driver is already opening them."""
         hold_id = self.hold_id
         was = self.phase
         self._clear_motion()
-        if self.ref is not None and self.measured is not None:
-            self.ref.reset(self.measured)
-        self.phase = "stopped"
         self._accept(cmd)
         self._emit("released", hold_id or cmd.id, reason="estop", was=was)
+        if self.phase == "fault" or self.ref is None or self.measured is None:
+            return self._drain()
+        self.ref.reset(self.measured)
+        self.phase = "stopped"
+        self.estop_open_at = now + self.s.estop_open_after_s
         return self._drain()
 
     def _on_rest(self, cmd: Command, now: float) -> list[Event]:
@@ -437,6 +565,7 @@ class ArmController:
             self._emit("at_rest", cmd.id)
             return self._drain()
         self._clear_motion()
+        self.estop_open_at = None
         self.ref.reset(self.measured)
         self.ref.accel, self.ref.jerk = self.s.accel_dps2, self.s.jerk_dps3
         self._plan("moving", cmd, poses.opening_waypoints(self.measured))
@@ -495,6 +624,7 @@ class ArmController:
         if why is not None:
             return [self._refused(cmd, why)]
         self.discrete, self.discrete_id = track, cmd.id
+        self.release.gesture_started(now, self.s.gesture_s)
         self._accept(cmd, gesture=track.name)
         self._emit("gesture_started", cmd.id, gesture=track.name, duration_s=self.s.gesture_s)
         self.phase = self._hug_phase()
@@ -514,6 +644,7 @@ class ArmController:
                 now, self.s.squeeze_ramp_s, self.held.sample(now)[0], gestures.squeeze_offset()
             )
         self.held, self.held_id = track, cmd.id
+        self.release.squeeze_started(now)
         self._accept(cmd, gesture="squeeze")
         self._emit("gesture_started", cmd.id, gesture="squeeze", modal=True)
         self.phase = self._hug_phase()
@@ -527,15 +658,21 @@ class ArmController:
         return self._drain()
 
     def _on_release(self, cmd: Command, now: float) -> list[Event]:
-        assert self.ref is not None and self.measured is not None
+        """Accepted in every phase and always answered ``released``."""
         reason = cmd.params.get("reason")
         self._accept(cmd)
-        if self.phase in HOLDING:
+        if self.phase in HOLDING and self.fresh:
             self._release(now, "command", {"asked": str(reason)} if reason else {})
             self.plan_id = cmd.id
             return self._drain()
-        self._emit("released", cmd.id, reason="command", holding=False)
-        if self.phase in ("inviting", "fault"):
+        self._emit("released", cmd.id, reason="command", holding=False, phase=self.phase)
+        if self.ref is None or self.measured is None or self.phase == "fault" or not self.fresh:
+            return self._drain()  # the driver opens on its own; recovery opens the rest
+        if self.phase == "rest":
+            self._emit("at_rest", cmd.id)
+        elif self.phase == "stopped":
+            self._open_in_place(self.s.cruise_dps)
+        elif self.phase == "inviting":
             self._clear_motion()
             self.ref.reset(self.measured)
             self._plan("releasing", cmd, poses.opening_waypoints(self.measured))
@@ -556,3 +693,23 @@ class ArmController:
         for other in others:
             peak = peak + other.peak_speed()
         return too_fast(peak, track.name)
+
+
+def _lost_why(fb: Feedback | None) -> str:
+    if fb is None:
+        return "no joint feedback from the arm driver"
+    arm = ARMS[int(np.argmax(fb.age_s))]
+    return f"no joint feedback from the {arm} arm for {max(fb.age_s):.2f} s"
+
+
+def at_pose(current: Pose, target: Pose) -> bool:
+    return bool(np.abs(joint_delta(target, current)).max() <= AT_POSE_DEG)
+
+
+def is_open(current: Pose) -> bool:
+    """Around nobody: each arm hangs at the side, or is raised but no further in than the
+    hug request pose."""
+    raised = wrap_deg(current[:, LIFT] - poses.REST[:, LIFT]) * poses.UP[:, LIFT] > RAISED_DEG
+    if not raised.any():
+        return True
+    return poses.closure_deg(current) <= OPEN_DEG

@@ -57,20 +57,61 @@ class ArmsSettings:
         20.0, "one torque reading above this opens the arms (plain embrace), Nm", lo=1
     )
     release_gesture_nm: float = setting(
-        40.0, "one torque reading above this opens the arms during a gesture, Nm", lo=1
+        40.0,
+        "one torque reading above this opens the arms during a gesture's motion, Nm",
+        lo=1,
+    )
+    raise_gap_s: float = setting(
+        0.5,
+        "two raised (gesture) threshold windows are at least this far apart, s",
+        lo=0.0,
+        hi=10,
+    )
+    squeeze_settle_s: float = setting(
+        0.4,
+        "after a held squeeze has tightened, its torque settles this long before it is taken, s",
+        lo=0.05,
+        hi=5,
+    )
+    squeeze_margin_share: float = setting(
+        0.7,
+        "share of the plain hug's lean-back margin kept on top of a held squeeze's torque",
+        lo=0.0,
+        hi=1.0,
     )
     gesture_s: float = setting(2.0, "duration of each fixed gesture (rub, pat, squeeze), s", lo=0.1)
     squeeze_ramp_s: float = setting(
         0.6, "time the held squeeze takes to tighten and to ease off, s", lo=0.05, hi=5
     )
     watchdog_s: float = setting(
-        3.0,
-        "holding someone and no command or status from behavior for this long: open, s",
+        1.0,
+        "holding someone and no heartbeat or command from behavior for this long: open, s",
         lo=0.1,
         hi=60,
     )
     feedback_timeout_s: float = setting(
         0.2, "no joint feedback from an arm for this long is a fault, s", lo=0.02, hi=5
+    )
+    recover_s: float = setting(
+        0.5,
+        "after a fault, feedback must be fresh and plausible this long before the arms move, s",
+        lo=0.0,
+        hi=10,
+    )
+    tracking_fault_deg: float = setting(
+        10.0,
+        "a joint this far from where it is commanded to be, for tracking_fault_s, is a fault, deg",
+        lo=1.0,
+        hi=90,
+    )
+    tracking_fault_s: float = setting(
+        0.3, "how long a tracking error may last before it is a fault, s", lo=0.0, hi=5
+    )
+    estop_open_after_s: float = setting(
+        0.5, "after an emergency stop the arms stand still this long, then open, s", lo=0, hi=10
+    )
+    estop_open_dps: float = setting(
+        10.0, "speed of the opening after an emergency stop, deg/s", lo=1, hi=36
     )
     limit_margin_deg: float = setting(
         1.0, "targets keep this far inside the joint 2 and 3 ranges, deg", lo=0, hi=20

@@ -7,9 +7,15 @@ the behavior's status (its heartbeat) and liveliness, and the driver's joint fee
 Every tick: take the inputs, step the pure controller, send both arms' joint velocities,
 publish ArmState (100 Hz) and any ArmEvents.
 
-Watchdog: behavior publishes commands only on events, so its heartbeat is its ServiceStatus
-(every ``status_period_s``, 1 s by default) and any command; holding someone while behavior
-is silent for ``watchdog_s``, or its liveliness token vanishes, opens the arms.
+Watchdog: behavior publishes a Heartbeat (``heartbeat/behavior``, 10 Hz) only after its
+logic really processed events, so a behavior whose handlers all fail falls silent even though
+its process and its status timer live on; holding someone while behavior is silent for
+``watchdog_s``, or its liveliness token vanishes, opens the arms.
+
+Failures: commands and heartbeats come through the runtime's priority inbox (never dropped
+behind the 200 Hz feedback) and their handlers are critical; a failing handler or a dying
+control thread ends the process with a non-zero code. Either way JointCommands stop, and the
+driver, hearing none, opens the arms by itself: the process's death is also a release.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import numpy as np
 from common import logs
 from common.config import Source, load
 from common.fields import Scalar
-from common.messages import ArmCommand, ArmEvent, ArmState, ServiceStatus
+from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat
 from common.runtime import Service, ServiceSettings
 from services.arms.core import ArmController, Command, Event
 from services.arms.driver import ArmDriver, BusDriver, combined
@@ -73,12 +79,14 @@ class ArmsShell:
         self.core = ArmController(settings, self.clock.now())
         self.inputs: queue.SimpleQueue[_Input] = queue.SimpleQueue()
         self.state_pub = service.publisher(service.keys.arms_state, ArmState)
-        self.event_pub = service.publisher(service.keys.arms_event, ArmEvent)
+        self.event_pub = service.publisher(service.keys.arms_event, ArmEvent, critical=True)
         self.loop = FixedRateLoop(1.0 / settings.rate_hz, self.tick, self.clock)
         self.last_phase = ""
-        service.subscribe(service.keys.arms_command, ArmCommand, self._on_command)
-        service.subscribe(service.keys.status(BEHAVIOR), ServiceStatus, self._on_behavior_status)
-        service.watch_alive(self._on_alive, pattern=BEHAVIOR)
+        self.silent_ticks = 0
+        k = service.keys
+        service.subscribe(k.arms_command, ArmCommand, self._on_command, critical=True)
+        service.subscribe(k.heartbeat(BEHAVIOR), Heartbeat, self._on_heartbeat, critical=True)
+        service.watch_alive(self._on_alive, pattern=BEHAVIOR, critical=True)
         service.thread(self.loop.run, name="arms-control")
         service.status_detail = self.detail
 
@@ -86,7 +94,7 @@ class ArmsShell:
     def _on_command(self, msg: ArmCommand, _key: str) -> None:
         self.inputs.put(_Input("command", Command(msg.id, msg.kind, dict(msg.params))))
 
-    def _on_behavior_status(self, msg: ServiceStatus, _key: str) -> None:
+    def _on_heartbeat(self, msg: Heartbeat, _key: str) -> None:
         self.inputs.put(_Input("heartbeat", at=self.clock.now()))
 
     def _on_alive(self, name: str, alive: bool) -> None:
@@ -96,6 +104,7 @@ class ArmsShell:
 
     # control thread -------------------------------------------------------------------------
     def tick(self, now: float) -> None:
+        self.service.failpoint("arms-control")
         events: list[Event] = []
         while True:
             try:
@@ -113,9 +122,12 @@ class ArmsShell:
                 log.warning("the behavior service's liveliness token is gone")
                 self.core.behavior_lost()
         readings = self.driver.readings()
-        out = self.core.step(now, combined(readings, now))
-        for index, arm in enumerate(ARMS):
-            self.driver.send(arm, out.velocities_dps[index])
+        out = self.core.step(now, combined(readings, now, self.driver.refused()))
+        if out.send:
+            for index, arm in enumerate(ARMS):
+                self.driver.send(arm, out.velocities_dps[index])
+        else:
+            self.silent_ticks += 1
         self._publish_state(out.phase, readings)
         for event in events + out.events:
             self._publish_event(event)
@@ -155,6 +167,7 @@ class ArmsShell:
         out: dict[str, Scalar] = dict(self.core.summary())
         out.update(self.loop.jitter_ms())
         out["loop_overruns"] = self.loop.overruns
+        out["silent_ticks"] = self.silent_ticks
         return out
 
 

@@ -2,6 +2,10 @@
 
 One process can serve a fleet: with ``--all-robots`` it follows ``huggiebot/*/chest/sample``
 and keeps one stream per robot id, publishing under each robot's own keys.
+
+While chest samples flow and are classified, it sends each robot a Heartbeat
+(``heartbeat/perception``, at most ``HEARTBEAT_S`` apart): behavior lets go of anyone held
+within half a second of it stopping, whether the board, the sensor or perception froze.
 """
 
 from __future__ import annotations
@@ -15,13 +19,14 @@ from common import logs
 from common.config import Source, load, setting
 from common.fields import Scalar
 from common.keys import Keys, robot_of
-from common.messages import ChestSample, ContactEvent, GestureEstimate
+from common.messages import ChestSample, ContactEvent, GestureEstimate, Heartbeat
 from common.runtime import Service, ServiceSettings
 from services.perception.classify import Classifier, load_classifier
 from services.perception.model_file import ModelFileError
 from services.perception.stream import ChestStream, Contact, StreamSettings, Window
 
 log = logging.getLogger("huggiebot.perception")
+HEARTBEAT_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,8 @@ class RobotStream:
     last_arrival: float = 0.0
     stale: bool = False
     published_seq: dict[str, int] = field(default_factory=dict)
+    handled: int = 0
+    last_heartbeat: float = 0.0
 
 
 class PerceptionShell:
@@ -66,8 +73,12 @@ class PerceptionShell:
         self.stream_settings = StreamSettings(window=classifier.window, step=settings.step)
         self.robots: dict[str, RobotStream] = {}
         keys = Keys.fleet() if settings.all_robots else service.keys
-        service.subscribe(keys.chest_sample, ChestSample, self.on_sample)
-        service.every(0.1, self.check_stale)
+        # One robot's perception is part of its safety chain: a failing handler restarts the
+        # process. A fleet's is not one robot's, and its 13,500 samples/s would overrun the
+        # priority inbox that critical subscriptions use.
+        critical = not settings.all_robots
+        service.subscribe(keys.chest_sample, ChestSample, self.on_sample, critical=critical)
+        service.every(0.1, self.check_stale, critical=True)
         service.status_detail = self.detail
 
     def robot(self, key: str) -> RobotStream:
@@ -91,6 +102,16 @@ class PerceptionShell:
                 self.publish_contact(rs, out)
             else:
                 self.publish_gesture(rs, out, arrival)
+        rs.handled += 1
+        if arrival - rs.last_heartbeat >= HEARTBEAT_S:
+            rs.last_heartbeat = arrival
+            beat = Heartbeat(
+                seq=self._seq(rs, "heartbeat"),
+                t=time.time(),
+                service="perception",
+                handled=rs.handled,
+            )
+            self.service.put(rs.keys.heartbeat("perception"), beat)
 
     def _seq(self, rs: RobotStream, kind: str) -> int:
         rs.published_seq[kind] = rs.published_seq.get(kind, 0) + 1

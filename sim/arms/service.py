@@ -1,10 +1,12 @@
 """``huggiebot arms-sim``: the simulated JACO arms, served on the bus as the arm driver.
 
 Every 10 ms (wall clock) it applies the latest joint velocity command of each arm (a command
-older than 50 ms counts as zero, as the JACO stops when its commands stop),
-steps the physics and publishes each arm's JointFeedback on driver/arms/<arm>/feedback. The
-person comes from sim/person (SimPerson: torso size and place, lean-back force); a summary of
-the contacts goes to sim/truth (label "arms") ten times a second, for tests and evaluation.
+older than 50 ms counts as zero, as the JACO stops when its commands stop; with no command
+for 0.3 s the driver opens the arms by itself, ``failsafe``), steps the physics and publishes
+each arm's JointFeedback on driver/arms/<arm>/feedback. The person comes from sim/person
+(SimPerson: torso size and place, lean-back force); a summary of the contacts (how many, how
+deep, the total force on the person) goes to sim/truth (label "arms") 50 times a second, for
+tests and evaluation.
 
 ``ArmsSimulator`` attaches all of this to any Service, so the lead's simulator can run the arms
 in its own process; ``ArmsWorld`` is the physics alone.
@@ -26,13 +28,13 @@ from common.config import Source
 from common.fields import Scalar
 from common.messages import JointCommand, JointFeedback, SimPerson, SimTruth
 from common.runtime import Service, ServiceSettings
+from sim.arms.failsafe import driver_velocity
 from sim.arms.model import ARMS
 from sim.arms.torso import Torso
 from sim.arms.world import CONTROL_PERIOD_S, ArmsWorld
 
 log = logging.getLogger("huggiebot.arms-sim")
-COMMAND_TIMEOUT_S = 0.05
-TRUTH_EVERY = 10
+TRUTH_EVERY = 2
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +55,8 @@ class ArmsSimulator:
         self._commands: dict[str, tuple[np.ndarray[Any, Any], float]] = {}
         self._person: SimPerson | None = None
         self.step_s: deque[float] = deque(maxlen=1000)
+        self.modes = dict.fromkeys(ARMS, "hold")
+        self.failsafe_ticks = 0
         keys = service.keys
         self._feedback = {
             arm: service.publisher(keys.driver_feedback(arm), JointFeedback) for arm in ARMS
@@ -79,6 +83,7 @@ class ArmsSimulator:
             delay = deadline - time.monotonic()
             if delay > 0 and stop.wait(delay):
                 break
+            self.service.failpoint("arms-physics")
             started = time.monotonic()
             self.tick(started, publish_truth=ticks % TRUTH_EVERY == 0)
             self.step_s.append(time.monotonic() - started)
@@ -93,9 +98,16 @@ class ArmsSimulator:
             person, self._person = self._person, None
         if person is not None:
             self._apply_person(person)
-        for arm in ARMS:
-            velocity, at = commands.get(arm, (np.zeros(6), 0.0))
-            self.world.command(arm, velocity if now - at <= COMMAND_TIMEOUT_S else np.zeros(6))
+        angles = self.world.joint_state().angles_deg
+        for i, arm in enumerate(ARMS):
+            velocity, at = commands.get(arm, (None, -float("inf")))
+            applied, mode = driver_velocity(i, velocity, now - at, angles[i])
+            if mode != self.modes[arm]:
+                level = logging.WARNING if mode == "open" else logging.INFO
+                log.log(level, "%s arm: %s", arm, _MODE_TEXT[mode])
+                self.modes[arm] = mode
+            self.failsafe_ticks += mode == "open"
+            self.world.command(arm, applied)
         self.world.step()
         stamp = time.time()
         for arm in ARMS:
@@ -132,17 +144,29 @@ class ArmsSimulator:
             "height_m": torso.height_m if torso else None,
             "touches": len(touches),
             "max_depth_m": round(max((t.depth_m for t in touches), default=0.0), 4),
+            "force_n": round(sum(max(0.0, t.force_n) for t in touches), 2),
             "torso_offset_m": round(self.world.torso_offset_m(), 4),
             "lean_n": self.world.lean_n,
+            "driver": ",".join(f"{arm}:{self.modes[arm]}" for arm in ARMS),
         }
 
     def detail(self) -> dict[str, Scalar]:
-        out: dict[str, Scalar] = {"sim_time_s": round(self.world.time_s, 2)}
+        out: dict[str, Scalar] = {
+            "sim_time_s": round(self.world.time_s, 2),
+            "failsafe_ticks": self.failsafe_ticks,
+        }
         if self.step_s:
             mean = float(np.mean(self.step_s))
             out["step_ms"] = round(mean * 1e3, 3)
             out["realtime_factor"] = round(CONTROL_PERIOD_S / mean, 1) if mean > 0 else None
         return out
+
+
+_MODE_TEXT = {
+    "command": "following the controller's commands",
+    "hold": "no command: standing still",
+    "open": "no command for a while: opening by itself (driver fail-safe)",
+}
 
 
 def run(args: argparse.Namespace, source: Source) -> int:

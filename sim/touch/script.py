@@ -184,16 +184,19 @@ def instructed_hug_script(
     return HugScript(tuple(b.segments), tuple(moves))
 
 
-def natural_hug_script(person: Person, rng: np.random.Generator) -> HugScript:
+def natural_hug_script(
+    person: Person, rng: np.random.Generator, bouts: int | None = None
+) -> HugScript:
     """A free hug (validation phases 1 and 3): a few gestures of any kind, mostly holding.
 
     No robot motion is scripted: in the live simulator the behavior service answers.
+    ``bouts``: how many gestures (None: Poisson, 2.5 on average).
     """
     b = _Builder()
     b.add(Action.IDLE, float(rng.uniform(0.3, 1.0)))
     b.add(Action.HOLD, float(rng.uniform(*BASELINE_HOLD_S)))
     choices = (Action.RUB, Action.PAT, Action.SQUEEZE)
-    for _ in range(int(rng.poisson(2.5))):
+    for _ in range(int(rng.poisson(2.5)) if bouts is None else bouts):
         action = choices[int(rng.choice(3, p=[0.3, 0.3, 0.4]))]
         if action is Action.SQUEEZE and rng.random() < person.regrip_prob:
             b.add(Action.REGRIP, float(rng.uniform(0.3, 0.9)))

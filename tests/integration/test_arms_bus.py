@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import pytest
 
 from common.keys import Keys
-from common.messages import ArmCommand, ArmEvent, ArmState, ServiceStatus, SimPerson, SimTruth
+from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat, SimPerson, SimTruth
 from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender
 from tests.helpers.procs import Procs, wait_until
@@ -20,31 +20,24 @@ KEYS = Keys("huggie")
 
 
 class Behavior:
-    """Stands in for the behavior service: its liveliness token, its status heartbeat, and
-    the commands it sends."""
+    """Stands in for the behavior service: its liveliness token, its heartbeat, and the
+    commands it sends."""
 
     def __init__(self, tx: Sender) -> None:
         self.tx = tx
         self.token = tx.token(KEYS.alive("behavior"))
+        self.handled = 0
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._beat, daemon=True)
         self.thread.start()
 
     def _beat(self) -> None:
-        while not self.stop.wait(0.25):
+        while not self.stop.wait(0.1):
+            self.handled += 1
             self.tx.put(
-                KEYS.status("behavior"),
-                ServiceStatus(
-                    seq=self.tx.next_seq(),
-                    t=time.time(),
-                    service="behavior",
-                    state="running",
-                    uptime_s=1.0,
-                    received=0,
-                    published=0,
-                    dropped_invalid=0,
-                    dropped_overflow=0,
-                    detail={},
+                KEYS.heartbeat("behavior"),
+                Heartbeat(
+                    seq=self.tx.next_seq(), t=time.time(), service="behavior", handled=self.handled
                 ),
             )
 
@@ -120,6 +113,11 @@ def test_the_arms_service_hugs_the_simulated_person_over_the_bus(
 
         # hug again, then the behavior service vanishes: the watchdog lets go
         world.put(KEYS.sim_person, SimPerson(**{**lean.to_dict(), "seq": 2, "lean_n": 0.0}))
+        behavior.send("invite", "i-early")  # refused while letting go: nobody is re-invited
+        assert "wait until the arms are open" in str(
+            event(events, "refused", "i-early", timeout=2).detail["reason"]
+        )
+        event(events, "at_rest", "e1", timeout=15)
         behavior.send("invite", "i2")
         event(events, "invite_reached", "i2", timeout=15)
         behavior.send("embrace", "e2", height_m=1.70)

@@ -121,29 +121,35 @@ def test_the_held_squeeze_holds_on_the_simulated_arms_until_stopped() -> None:
     assert np.abs(rig.log[-1][1] - base)[:, :3].max() < 0.4
 
 
-@pytest.mark.parametrize(("gesture", "limit"), [(None, 20.0), ("squeeze", 40.0)])
+def lean_until_released(rig: Rig, ramp_n_per_s: float = 200.0) -> tuple[float, list[float]]:
+    """Lean back harder and harder; the force (N) at the release and the torque readings."""
+    world = world_of(rig)
+    start = len(rig.log)
+    for step in range(800):
+        force = min(ramp_n_per_s * 0.01 * step, 400.0)
+        world.lean(force)
+        rig.step()
+        if "released" in rig.kinds():
+            return force, [np.abs(entry[4]).max() for entry in rig.log[start:]]
+    raise AssertionError("the lean-back never released")
+
+
+@pytest.mark.parametrize("gesture", [None, "held squeeze"])
 def test_leaning_back_releases_on_the_first_reading_over_the_threshold(
-    gesture: str | None, limit: float
+    gesture: str | None,
 ) -> None:
     rig = embraced(1.0, 1.66)
     if gesture:
         rig.send("squeeze_start", "s")
-        rig.run(1.0)
-    world = world_of(rig)
-    start = len(rig.log)
-    for step in range(800):
-        world.lean(min(2.0 * step, 400.0))
-        rig.step()
-        if "released" in rig.kinds():
-            break
+        rig.run(1.5)
+    _, readings = lean_until_released(rig)
     released = next(e for e in rig.events if e.kind == "released")
     assert released.detail["reason"] == "torque"
-    assert released.detail["threshold_nm"] == limit
-    readings = [np.abs(entry[4]).max() for entry in rig.log[start:]]
+    limit = float(str(released.detail["threshold_nm"]))
+    assert (limit == S.release_nm) if gesture is None else (S.release_nm < limit < 40.0)
     first_over = next(i for i, r in enumerate(readings) if r > limit)
     assert first_over == len(readings) - 1  # released in the period of the first reading over
-    if gesture:
-        assert max(readings[:first_over]) > S.release_nm  # 20-40 Nm did not release mid-squeeze
+    world = world_of(rig)
     angles_then = rig.log[-1][1].copy()
     rig.run(1.0)
     opened = (angles_then - rig.log[-1][1]) * poses.INWARD
@@ -151,6 +157,16 @@ def test_leaning_back_releases_on_the_first_reading_over_the_threshold(
     world.lean(0.0)
     rig.run_until("at_rest", 20)
     assert world.touches() == []
+
+
+def test_a_held_squeeze_needs_no_more_lean_back_than_a_plain_hug() -> None:
+    """The paper's 40 Nm held for a whole squeeze needed 2-3x the force; now the same."""
+    plain, _ = lean_until_released(embraced(1.0, 1.66))
+    squeezing = embraced(1.0, 1.66)
+    squeezing.send("squeeze_start", "s")
+    squeezing.run(3.0)
+    held, _ = lean_until_released(squeezing)
+    assert held <= plain * 1.15 + 5.0, (held, plain)
 
 
 def test_the_watchdog_opens_the_arms_when_behavior_goes_silent() -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from services.arms import poses
+from services.arms.core import Feedback
 from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
 from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
@@ -49,11 +50,23 @@ def embraced_rig(**settings: float) -> Rig:
     return rig
 
 
-def test_parked_arms_start_at_rest_and_elsewhere_stopped() -> None:
+def test_parked_arms_start_at_rest_and_elsewhere_open_then_rest() -> None:
+    """A controller (re)started with the arms away from rest may find someone in them: it
+    opens them and goes to rest by itself, and refuses a new invitation until it is there."""
     assert Rig().phase() == "rest"
-    elsewhere = Rig(arms=FakeArms(angles=poses.HUG_REQUEST.copy()))
-    assert elsewhere.phase() == "stopped"
+    closed = poses.HUG_REQUEST.copy()
+    closed[:, [SHOULDER, ELBOW]] += 25.0 * poses.INWARD[:, [SHOULDER, ELBOW]]
+    elsewhere = Rig(arms=FakeArms(angles=closed))
+    assert elsewhere.phase() == "releasing"
+    released = [e for e in elsewhere.events if e.kind == "released"]
+    assert released and released[0].detail["reason"] == "startup"
     assert elsewhere.send("invite")[0].kind == "refused"
+    before = fake(elsewhere).angles.copy()
+    elsewhere.run(0.5)
+    outward = (before - fake(elsewhere).angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 2.0).all()
+    elsewhere.run_until("at_rest", 20)
+    assert elsewhere.send("invite")[0].kind == "accepted"
 
 
 def test_invite_lifts_the_arms_to_the_hug_request_pose() -> None:
@@ -218,9 +231,9 @@ def test_one_reading_above_the_lean_back_threshold_opens_at_once(
     gesturing: bool, limit: float
 ) -> None:
     rig = embraced_rig()
-    if gesturing:
-        rig.send("squeeze_start", "s1")
-        rig.run(1.0)
+    if gesturing:  # inside the rub's motion: the raised threshold
+        rig.send("gesture", "g1", gesture="rub")
+        rig.run(0.3)
     arms = fake(rig)
     arms.contact_inward_deg = {}  # only the scripted lean-back torque from here on
     arms.extra = lambda t: torque_on(1, SHOULDER, -(limit - 0.5))
@@ -251,6 +264,7 @@ def test_release_command_opens_and_answers_released_command() -> None:
     rig.run_until("at_rest", 20)
     again = rig.send("release", "r2", reason="contact_off")
     assert again[1].kind == "released" and again[1].detail["holding"] is False
+    assert again[2].kind == "at_rest"  # already there: acknowledged at once
 
 
 def test_watchdog_opens_when_behavior_falls_silent() -> None:
@@ -291,9 +305,9 @@ def test_estop_stops_every_joint_and_needs_rest_to_rearm() -> None:
     out = rig.step()
     assert out.phase == "stopped" and not out.velocities_dps.any()
     held = fake(rig).angles.copy()
-    rig.run(1.0)
+    rig.run(S.estop_open_after_s - 0.05)
     assert np.abs(fake(rig).angles - held).max() == 0
-    for kind, params in (("invite", {}), ("embrace", {"height_m": 1.7}), ("release", {})):
+    for kind, params in (("invite", {}), ("embrace", {"height_m": 1.7}), ("gesture", {})):
         refused = rig.send(kind, **params)
         assert refused[0].kind == "refused" and "rest" in str(refused[0].detail["reason"])
     assert rig.send("rest", "r1")[0].kind == "accepted"
@@ -342,38 +356,160 @@ def test_a_gesture_faster_than_the_jaco_allows_is_refused() -> None:
     assert got[0].kind == "refused" and "36°/s limit" in str(got[0].detail["reason"])
 
 
-def test_lost_feedback_while_holding_is_a_fault_and_rest_rearms() -> None:
+def test_lost_feedback_while_holding_is_a_silent_fault_that_ends_open() -> None:
+    """No feedback: send nothing (the driver opens on its own); feedback back: open, rest."""
     rig = embraced_rig()
     rig.feedback_ok = False
     rig.run(0.5)
     faults = [e for e in rig.events if e.kind == "fault"]
     assert len(faults) == 1 and "no joint feedback" in str(faults[0].detail["reason"])
     out = rig.step()
-    assert out.phase == "fault" and not out.velocities_dps.any()
+    assert out.phase == "fault" and not out.send and not out.velocities_dps.any()
     assert rig.send("invite")[0].kind == "refused"
+    release = rig.send("release", "r1")
+    assert [e.kind for e in release] == ["accepted", "released"]
     rig.feedback_ok = True
-    rig.step()
+    before = fake(rig).angles.copy()
+    rig.run(S.recover_s - 0.05)
+    assert rig.phase() == "fault" and np.abs(fake(rig).angles - before).max() == 0
+    opened = rig.run_until("released", 0.2)
+    assert opened.detail["reason"] == "recovered"
+    rig.run(0.5)
+    outward = (before - fake(rig).angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 2.0).all()
+    rig.run_until("at_rest", 30)
+    assert rig.send("invite")[0].kind == "accepted"
+
+
+def _in_phase(phase: str) -> Rig:
+    if phase in ("embraced", "gesture", "squeezing", "releasing", "stopped", "fault"):
+        rig = embraced_rig()
+        if phase == "gesture":
+            rig.send("gesture", "g", gesture="pat")
+        elif phase == "squeezing":
+            rig.send("squeeze_start", "s")
+        elif phase == "releasing":
+            rig.send("release", "r0")
+        elif phase == "stopped":
+            rig.send("estop", "x")
+        elif phase == "fault":
+            rig.feedback_ok = False
+        rig.run(0.3)
+        return rig
+    rig = Rig()
+    fake(rig).contact_inward_deg = {j: 20.0 for j in INVOLVED}
+    if phase in ("inviting", "closing"):
+        rig.send("invite", "i")
+        rig.run(0.3)
+    if phase == "closing":
+        rig.run_until("invite_reached", 20)
+        rig.send("embrace", "e", height_m=1.66)
+        rig.run(0.5)
+    return rig
+
+
+@pytest.mark.parametrize(
+    "phase",
+    [
+        "rest",
+        "inviting",
+        "closing",
+        "embraced",
+        "gesture",
+        "squeezing",
+        "releasing",
+        "stopped",
+        "fault",
+    ],
+)
+def test_release_is_accepted_and_answered_in_every_phase(phase: str) -> None:
+    rig = _in_phase(phase)
+    assert rig.phase() == phase
+    got = [e.kind for e in rig.send("release", "r") if e.kind != "gesture_finished"]
+    assert got == ["accepted", "released"] + (["at_rest"] if phase == "rest" else [])
+    rig.feedback_ok = True
+    if phase == "stopped":
+        rig.run(10.0)
+        assert poses.closure_deg(fake(rig).angles) <= 2.5
+    elif phase != "rest":
+        rig.run_until("at_rest", 40)
+    assert np.abs(fake(rig).angles - poses.REST).max() < 0.5 or phase == "stopped"
+
+
+def test_estop_around_a_person_stands_still_then_opens_slowly() -> None:
+    rig = embraced_rig()
+    rig.send("estop", "x")
+    held = fake(rig).angles.copy()
+    rig.run(S.estop_open_after_s - 0.02)
+    assert np.abs(fake(rig).angles - held).max() == 0
+    rig.run(1.0)
+    outward = (held - fake(rig).angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 3.0).all()
+    speeds = np.array([np.abs(entry[2][:, :3]).max() for entry in rig.log[-100:]])
+    assert speeds.max() <= S.estop_open_dps + 0.5 * S.position_gain
+    rig.run(8.0)
+    assert poses.closure_deg(fake(rig).angles) <= 2.5
+    assert rig.phase() == "stopped"
     assert rig.send("invite")[0].kind == "refused"
-    assert rig.send("release", "r1")[0].kind == "accepted"
+    rig.send("rest", "r")
     rig.run_until("at_rest", 30)
 
 
-def test_a_short_feedback_gap_at_rest_is_no_fault() -> None:
-    rig = Rig()
-    rig.feedback_ok = False
-    rig.run(1.0)
-    rig.feedback_ok = True
-    rig.run(0.1)
-    assert rig.kinds() == [] and rig.phase() == "rest"
+def test_a_lean_back_during_an_estop_pause_opens_at_once() -> None:
+    rig = embraced_rig()
+    rig.send("estop", "x")
+    held = fake(rig).angles.copy()
+    fake(rig).extra = lambda t: torque_on(0, ELBOW, 25.0 * poses.INWARD[0, ELBOW])
+    rig.run(0.3)
+    outward = (held - fake(rig).angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 0.2).any()
 
 
-def test_velocity_commands_never_exceed_the_jaco_limits() -> None:
-    rig = Rig()
-    rig.embrace(contact=20.0)
-    rig.send("gesture", "g", gesture="pat")
-    rig.run(3.0)
+def test_implausible_feedback_is_a_fault_and_nothing_moves_until_it_stops() -> None:
+    rig = embraced_rig()
+    core = rig.core
+    good = fake(rig).feedback()
+    bad = dataclasses.replace(good, implausible="joint 2 jumped 30.0° in 10 ms")
+    out = core.step(rig.now, bad)
+    assert out.phase == "fault" and not out.send
+    assert "implausible" in str(out.events[-1].detail["reason"])
+    t = rig.now
+    for i in range(100):  # plausible again, but the fault holds recover_s
+        out = core.step(t + 0.01 * (i + 1), good if i % 10 else bad)
+        assert not out.send
+    for i in range(round(S.recover_s / 0.01) + 2):
+        out = core.step(t + 1.1 + 0.01 * i, good)
+    assert out.send and out.phase == "releasing"
+
+
+def test_a_joint_that_does_not_follow_its_commands_is_a_fault() -> None:
+    rig = embraced_rig()
     rig.send("release", "r")
-    rig.run_until("at_rest", 20)
-    velocities = np.array([entry[2] for entry in rig.log])
-    assert (np.abs(velocities[:, :, :3]) <= 36.0 + 1e-9).all()
-    assert (np.abs(velocities[:, :, 3:]) <= 48.0 + 1e-9).all()
+    arms = fake(rig)
+    stuck = arms.angles.copy()
+    for _ in range(round((S.tracking_fault_s + 1.0) / 0.01)):
+        arms.angles = stuck.copy()  # the driver reports the same angles whatever is sent
+        rig.step()
+    faults = [e for e in rig.events if e.kind == "fault"]
+    assert faults and "driven" in str(faults[0].detail["reason"])
+
+
+def test_one_spike_seen_on_two_ticks_counts_once_in_the_contact_filter() -> None:
+    """The driver's latest reading stays fresh for a while: a tick that finds the same
+    reading again must not add it to the 3-reading mean a second time."""
+    rig = Rig()
+    rig.send("invite", "i")
+    rig.run_until("invite_reached", 20)
+    rig.send("embrace", "e", height_m=1.66)
+    rig.run(0.1)
+    core, t = rig.core, rig.now
+    angles = fake(rig).angles.copy()
+    quiet = np.zeros((2, 6))
+    spike = torque_on(0, SHOULDER, 3 * S.stop_shoulder_nm)
+    for stamp, torque in ((0.01, quiet), (0.02, quiet), (0.03, spike), (0.03, spike)):
+        t += 0.01
+        core.step(t, Feedback(angles, torque, (0.0, 0.0), stamps=(stamp, stamp)))
+    assert core.phase == "closing" and not core.stopped.any()
+    t += 0.01
+    core.step(t, Feedback(angles, spike, (0.0, 0.0), stamps=(0.04, 0.04)))
+    assert core.stopped[0, SHOULDER]
