@@ -1,0 +1,306 @@
+"""Switching off any one safety rule makes a test fail.
+
+Each rule below is disabled the way a careless change would disable it (a check that returns
+"fine", a timer that never fires, a refusal put back); the tests named beside it are then run
+under that change and must fail. A safety rule that can be switched off without a test
+failing is untested. The same tests pass unchanged in the rest of the suite.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from common import runtime
+from services.arms import contact, core, plausibility, release
+from services.behavior import core as behavior
+from sim.arms import failsafe
+from tests.unit import (
+    test_arms_core,
+    test_arms_failsafe,
+    test_arms_plausibility,
+    test_arms_release,
+    test_behavior_core,
+    test_runtime_hardening,
+)
+from tests.unit.test_runtime_hardening import fake  # noqa: F401 (the fixture, for the runtime rules)
+
+
+@dataclass(frozen=True)
+class Rule:
+    name: str
+    target: Any
+    attr: str
+    off: Callable[[Callable[..., Any]], Callable[..., Any]]
+    """Given the real function, the function that breaks the rule."""
+    tests: tuple[Callable[[], None], ...]
+
+
+def _never(_real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda *_a, **_k: None
+
+
+def _false(_real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda *_a, **_k: False
+
+
+def _no_timer(_real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda state, _t: (state, [])
+
+
+def _silent_as_idle(real: Callable[..., Any]) -> Callable[..., Any]:
+    def idle(self: core.ArmController) -> core.Output:
+        return replace(real(self), send=True)
+
+    return idle
+
+
+def _every_tick_is_a_reading(real: Callable[..., Any]) -> Callable[..., Any]:
+    def update(self: contact.ContactStop, torques: Any, new: Any = (True, True)) -> Any:
+        return real(self, torques, (True, True))
+
+    return update
+
+
+def _raise_without_gap(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def grant(self: release.ReleaseThreshold, now: float, want_s: float) -> None:
+        self._windows.append(release.Window(now, now + want_s))
+
+    return grant
+
+
+def _squeeze_keeps_40(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def limit(self: release.ReleaseThreshold, squeeze: Any) -> Any:
+        return np.full(squeeze.shape, self.s.release_gesture_nm)
+
+    return limit
+
+
+def _refuse_release_when_stopped(real: Callable[..., Any]) -> Callable[..., Any]:
+    def refusal(self: core.ArmController, cmd: core.Command) -> str | None:
+        if cmd.kind == "release" and self.phase in ("stopped", "fault"):
+            return "emergency stop: send rest to re-arm"
+        result: str | None = real(self, cmd)
+        return result
+
+    return refusal
+
+
+def _invite_while_releasing(real: Callable[..., Any]) -> Callable[..., Any]:
+    def refusal(self: core.ArmController, cmd: core.Command) -> str | None:
+        if cmd.kind == "invite" and self.phase == "releasing":
+            return None
+        result: str | None = real(self, cmd)
+        return result
+
+    return refusal
+
+
+def _stay_where_found(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def recover(self: core.ArmController) -> None:
+        self.fault_reason = ""
+        assert self.measured is not None
+        self.ref = core.JerkLimitedReference(self.measured, self.s.accel_dps2, self.s.jerk_dps3)
+        self.phase = "rest" if core.at_pose(self.measured, core.poses.REST) else "stopped"
+
+    return recover
+
+
+def _no_opening(_real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda _arm, _angles: np.zeros(6)
+
+
+def _invite_at_start(real: Callable[..., Any]) -> Callable[..., Any]:
+    def initial(*args: Any, **kwargs: Any) -> behavior.BehaviorState:
+        return replace(real(*args, **kwargs), await_user_leave=False)
+
+    return initial
+
+
+C, R, P = test_arms_core, test_arms_release, test_arms_plausibility
+B = test_behavior_core
+RULES = [
+    Rule(
+        "lean-back release",
+        core,
+        "lean_back",
+        _never,
+        (lambda: C.test_one_reading_above_the_lean_back_threshold_opens_at_once(False, 20.0),),
+    ),
+    Rule(
+        "watchdog",
+        core.ArmController,
+        "_watchdog",
+        _never,
+        (C.test_watchdog_opens_when_behavior_falls_silent,),
+    ),
+    Rule(
+        "e-stop opens",
+        core.ArmController,
+        "_stopped",
+        _never,
+        (C.test_estop_around_a_person_stands_still_then_opens_slowly,),
+    ),
+    Rule(
+        "a fault sends nothing (so the driver opens)",
+        core.ArmController,
+        "_silent_output",
+        _silent_as_idle,
+        (C.test_lost_feedback_while_holding_is_a_silent_fault_that_ends_open,),
+    ),
+    Rule(
+        "a restart or a cleared fault opens the arms",
+        core.ArmController,
+        "_recover",
+        _stay_where_found,
+        (
+            C.test_parked_arms_start_at_rest_and_elsewhere_open_then_rest,
+            C.test_lost_feedback_while_holding_is_a_silent_fault_that_ends_open,
+        ),
+    ),
+    Rule(
+        "release accepted in every phase",
+        core.ArmController,
+        "_refusal",
+        _refuse_release_when_stopped,
+        (lambda: C.test_release_is_accepted_and_answered_in_every_phase("stopped"),),
+    ),
+    Rule(
+        "no invitation while letting someone go",
+        core.ArmController,
+        "_refusal",
+        _invite_while_releasing,
+        (C.test_parked_arms_start_at_rest_and_elsewhere_open_then_rest,),
+    ),
+    Rule(
+        "tracking fault",
+        core.ArmController,
+        "_tracking_lost",
+        _false,
+        (C.test_a_joint_that_does_not_follow_its_commands_is_a_fault,),
+    ),
+    Rule(
+        "contact filter counts readings, not ticks",
+        contact.ContactStop,
+        "update",
+        _every_tick_is_a_reading,
+        (C.test_one_spike_seen_on_two_ticks_counts_once_in_the_contact_filter,),
+    ),
+    Rule(
+        "implausible feedback refused",
+        plausibility,
+        "_jump",
+        _never,
+        (P.test_interleaved_forged_readings_are_refused_every_time,),
+    ),
+    Rule(
+        "raised threshold bounded to one gesture",
+        release.ReleaseThreshold,
+        "_grant",
+        _raise_without_gap,
+        (R.test_a_gesture_right_after_another_is_raised_only_after_a_plain_gap,),
+    ),
+    Rule(
+        "held squeeze: no raised threshold once settled",
+        release.ReleaseThreshold,
+        "_relative_limit",
+        _squeeze_keeps_40,
+        (
+            R.test_a_held_squeeze_keeps_no_raised_threshold_once_it_has_settled,
+            R.test_leaning_out_of_a_held_squeeze_takes_no_more_than_out_of_a_plain_hug,
+        ),
+    ),
+    Rule(
+        "the driver opens by itself",
+        failsafe,
+        "open_velocity",
+        _no_opening,
+        (test_arms_failsafe.test_commands_rule_while_they_come_then_hold_then_open,),
+    ),
+    Rule(
+        "release re-sent until answered",
+        behavior,
+        "_resend_release",
+        _no_timer,
+        (B.test_a_release_nobody_answers_faults_loudly_and_keeps_releasing,),
+    ),
+    Rule(
+        "closing has a timeout",
+        behavior,
+        "_closing_expiry",
+        _no_timer,
+        (B.test_closing_that_never_finishes_releases,),
+    ),
+    Rule(
+        "a silent status releases",
+        behavior,
+        "_status_expiry",
+        _no_timer,
+        (
+            lambda: B.test_a_silent_status_releases_in_every_holding_phase(
+                B.Phase.EMBRACED, "sensor"
+            ),
+        ),
+    ),
+    Rule(
+        "silent perception releases",
+        behavior,
+        "_stale_expiry",
+        _no_timer,
+        (B.test_stale_perception_releases,),
+    ),
+    Rule(
+        "a fresh behavior waits for an empty space",
+        B,  # the test's own reference to behavior.initial_state
+        "initial_state",
+        _invite_at_start,
+        (B.test_a_fresh_behavior_invites_nobody_until_its_space_was_seen_empty,),
+    ),
+]
+
+
+@pytest.mark.parametrize("rule", RULES, ids=[r.name for r in RULES])
+def test_switching_the_rule_off_fails_a_test(rule: Rule, monkeypatch: pytest.MonkeyPatch) -> None:
+    for test in rule.tests:
+        test()  # passes with the rule on
+    monkeypatch.setattr(rule.target, rule.attr, rule.off(getattr(rule.target, rule.attr)))
+    for test in rule.tests:
+        with pytest.raises(AssertionError):
+            test()
+
+
+RUNTIME_RULES = [
+    (
+        "messages from far off the clock refused",
+        "skew_of",
+        _never,
+        test_runtime_hardening.test_messages_far_from_the_clock_are_refused,
+    ),
+    (
+        "a failing critical handler fails the service",
+        "_fail",
+        _never,
+        test_runtime_hardening.test_a_critical_handler_that_raises_runs_every_safe_action_and_exits_70,
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("attr", "off", "check"), [r[1:] for r in RUNTIME_RULES], ids=[r[0] for r in RUNTIME_RULES]
+)
+def test_switching_a_runtime_rule_off_fails_a_test(
+    attr: str,
+    off: Callable[[Callable[..., Any]], Callable[..., Any]],
+    check: Callable[..., None],
+    fake: Any,  # noqa: F811 (the fixture imported above)
+    caplog: pytest.LogCaptureFixture,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    check(fake, caplog)
+    monkeypatch.setattr(runtime.Service, attr, off(getattr(runtime.Service, attr)))
+    with pytest.raises(AssertionError):
+        check(fake, caplog)
