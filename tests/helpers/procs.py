@@ -24,6 +24,18 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def loopback_env(port: int, status_period_s: float = 0.5) -> dict[str, str]:
+    """An environment whose services meet on their own loopback port, and nowhere else."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("HUGGIEBOT_")}
+    env.update(
+        HUGGIEBOT_PORT=str(port),
+        HUGGIEBOT_MULTICAST="false",
+        HUGGIEBOT_RUNTIME_STATUS_PERIOD_S=str(status_period_s),
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
 def wait_until(predicate: Callable[[], Any], timeout: float, poll: float = 0.05) -> Any:
     """Poll ``predicate`` until it returns something truthy; fail after ``timeout`` seconds."""
     deadline = time.monotonic() + timeout

@@ -38,7 +38,7 @@ from common.messages import (
 from tests.helpers import malformed
 from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender
-from tests.helpers.procs import Procs, free_port, processes, wait_until
+from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
 from tests.helpers.sim_rig import KEYS, Outcome, SimRig
 
 pytestmark = pytest.mark.integration
@@ -54,14 +54,7 @@ RESULTS: list[Outcome] = []
 def rig(tmp_path_factory: pytest.TempPathFactory, sim_model: Path) -> Iterator[SimRig]:
     workdir = tmp_path_factory.mktemp("fail-open")
     port = free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("HUGGIEBOT_")}
-    env.update(
-        HUGGIEBOT_PORT=str(port),
-        HUGGIEBOT_MULTICAST="false",
-        HUGGIEBOT_RUNTIME_STATUS_PERIOD_S="0.5",
-        PYTHONUNBUFFERED="1",
-    )
-    with processes(workdir, env) as procs:
+    with processes(workdir, loopback_env(port)) as procs:
         sim_rig = SimRig(procs, port, sim_model)
         try:
             yield sim_rig
@@ -321,9 +314,7 @@ def _free_after(truth: Probe[SimTruth], since: float, timeout: float = 10.0) -> 
 def arms_only(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ArmsOnly]:
     workdir = tmp_path_factory.mktemp("lean")
     port = free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("HUGGIEBOT_")}
-    env.update(HUGGIEBOT_PORT=str(port), HUGGIEBOT_MULTICAST="false", PYTHONUNBUFFERED="1")
-    with processes(workdir, env) as procs:
+    with processes(workdir, loopback_env(port, status_period_s=1.0)) as procs:
         rig = ArmsOnly(procs, port)
         try:
             rig.sim.wait_for_output("simulated JACO arms ready", timeout=30)

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from common.messages import ARM_PHASES
 from services.arms import poses
 from services.arms.core import Feedback
 from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
@@ -408,20 +409,7 @@ def _in_phase(phase: str) -> Rig:
     return rig
 
 
-@pytest.mark.parametrize(
-    "phase",
-    [
-        "rest",
-        "inviting",
-        "closing",
-        "embraced",
-        "gesture",
-        "squeezing",
-        "releasing",
-        "stopped",
-        "fault",
-    ],
-)
+@pytest.mark.parametrize("phase", [p for p in ARM_PHASES if p != "moving"])
 def test_release_is_accepted_and_answered_in_every_phase(phase: str) -> None:
     rig = _in_phase(phase)
     assert rig.phase() == phase
