@@ -71,7 +71,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="a quicker world: faster walking, short gaps, one gesture per hug (tests, demos)",
+        help="a quicker world: faster walking, short gaps, short hugs (tests, demos)",
     )
     parser.add_argument(
         "--only-chest",

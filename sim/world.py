@@ -13,8 +13,9 @@ A visitor nobody invites, or whose hug never closes, gives up and leaves. About 
 in three ends the hug by leaning back against the arms instead of letting go first, the
 paper's second way out, which the arms must answer with a torque release.
 
-``Pace.quick()`` keeps the story but shortens its waits (faster walking, short gaps, one
-gesture per hug) for tests and demos; the robot's side is unchanged.
+``Pace.quick()`` keeps the story but shortens its waits (faster walking, short gaps, hugs
+without gestures of the visitor's own: the robot still answers their holds) for tests and
+demos; the robot's side is unchanged.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class Pace:
 
     @classmethod
     def quick(cls) -> Pace:
-        return cls(between_visitors_s=(0.5, 1.5), walk_mps=1.8, reaction_s=(0.3, 0.6), bouts=1)
+        return cls(between_visitors_s=(0.3, 0.8), walk_mps=2.2, reaction_s=(0.3, 0.6), bouts=0)
 
 
 class Stage(enum.StrEnum):

@@ -44,16 +44,6 @@ def gesture_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-@pytest.fixture(scope="session")
-def sim_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The model `huggiebot sim` trains when it has none, made once for the whole-robot tests."""
-    from sim.launch import ensure_model
-
-    path = tmp_path_factory.mktemp("sim") / "gesture.onnx"
-    ensure_model(path)
-    return path
-
-
 @pytest.fixture
 def procs(tmp_path: Path, bus_env: dict[str, str]) -> Iterator[Procs]:
     with processes(tmp_path, bus_env) as p:

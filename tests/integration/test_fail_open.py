@@ -51,11 +51,11 @@ RESULTS: list[Outcome] = []
 
 
 @pytest.fixture(scope="module")
-def rig(tmp_path_factory: pytest.TempPathFactory, sim_model: Path) -> Iterator[SimRig]:
+def rig(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path) -> Iterator[SimRig]:
     workdir = tmp_path_factory.mktemp("fail-open")
     port = free_port()
     with processes(workdir, loopback_env(port)) as procs:
-        sim_rig = SimRig(procs, port, sim_model)
+        sim_rig = SimRig(procs, port, gesture_model)
         try:
             yield sim_rig
             _write_results()

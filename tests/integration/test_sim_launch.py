@@ -15,7 +15,7 @@ pytestmark = pytest.mark.integration
 def test_the_simulated_robot_hugs_a_visitor_and_stops_cleanly(procs: Procs, tmp_path: Path) -> None:
     model = tmp_path / "gesture.onnx"  # missing: the sim trains its own first
     sim = procs.huggiebot(
-        "sim", "--duration", "45", "--summary-every", "1", "--model", str(model), name="sim"
+        "sim", "--duration", "35", "--summary-every", "1", "--model", str(model), name="sim"
     )
     assert sim.wait(timeout=150) == 0, sim.stderr()[-3000:]
     err = sim.stderr()
