@@ -244,8 +244,8 @@ class ArmsOnly:
         self.tx.put(KEYS.sim_person, self.person)
 
     def hug(self, n: int) -> None:
-        """Invite and embrace; a fault on the way (a busy machine can starve the simulated
-        driver) ends open and at rest by itself, and the hug is tried again."""
+        """Invite and embrace; a fault or a release on the way (a busy machine can starve the
+        simulated driver) ends open and at rest by itself, and the hug is tried again."""
         self.lean(0.0)
         for attempt in range(3):
             start = time.time()
@@ -253,8 +253,8 @@ class ArmsOnly:
             self.send("invite", f"i{n}.{attempt}")
             if not self._reached(start, f"i{n}.{attempt}", "invite_reached", 15):
                 continue
-            self.send("embrace", f"e{n}")
-            if self._reached(start, f"e{n}", "closed", 15):
+            self.send("embrace", f"e{n}.{attempt}", height_m=1.70)
+            if self._reached(start, f"e{n}.{attempt}", "closed", 15):
                 time.sleep(0.5)
                 return
         raise AssertionError(f"hug {n} never closed: {self.events.snapshot()[-5:]}")
@@ -268,8 +268,8 @@ class ArmsOnly:
             for e in self.events.snapshot():
                 if e.t > start and (e.command_id == cmd_id and e.kind == kind):
                     return "ok"
-                if e.t > start and e.kind == "fault":
-                    return "fault"
+                if e.t > start and e.kind in ("fault", "released"):
+                    return e.kind
             return None
 
         return bool(wait_until(done, timeout) == "ok")
