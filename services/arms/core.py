@@ -110,6 +110,7 @@ class ArmController:
         self.last_fresh_s = now
         self.last_bad_s = -math.inf
         self.last_stamps: tuple[float, float] | None = None
+        self.new_readings: tuple[bool, bool] = (True, True)
         self.tracking_since: float | None = None
         self.estop_open_at: float | None = None
         self.last_step_s: float | None = None
