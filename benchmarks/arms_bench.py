@@ -99,7 +99,9 @@ class Stand:
 
     def command(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
         self.seq += 1
-        msg = ArmCommand(seq=self.seq, t=time.time(), id=cmd_id, kind=kind, params=params)
+        msg = ArmCommand(
+            seq=self.seq, t=time.time(), sender="behavior", id=cmd_id, kind=kind, params=params
+        )
         self.tx.put(KEYS.arms_command, msg)
 
     def heartbeat(self) -> None:

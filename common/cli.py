@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim.launch", "run the whole robot in simulation on this machine"),
     "synth": ("sim.synth_cli", "simulated chest data: a labelled corpus, and its figures"),
     "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
+    "certs": ("common.tools.certs", "make development certificates for the secure bus"),
     "bus": ("common.tools.bus", "look at the bus: list live services, echo or publish messages"),
     "config": ("common.tools.config_show", "show the effective configuration and every setting"),
     "sensor": ("services.sensor.shell", "read the chest board (serial) and publish ChestSamples"),

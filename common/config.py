@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
-from common.keys import check_robot_id  # its InvalidKeyError is a ValueError
+from common.keys import check_robot_id, check_service_name  # InvalidKeyError is a ValueError
 
 ENV_PREFIX = "HUGGIEBOT_"
 DEFAULT_PORT = 7447
@@ -89,20 +89,46 @@ class BusSettings:
         "retry", "client mode with no router reachable: keep retrying, or exit with an error"
     )
     retry_s: float = setting(2.0, "seconds between connection attempts in client mode", lo=0.1)
+    certs: Path | None = setting(  # noqa: RUF009 (None is immutable; setting() adds the help)
+        None,
+        "folder with ca.pem and this process's <identity>.pem and .key: mutual TLS to the "
+        "router, whose access table decides what each identity may put and read (client or "
+        "router mode; default endpoints become tls/). None: an open bus, for development",
+    )
+    identity: str | None = setting(
+        None,
+        "the name on this process's certificate (default: the service's own name)",
+        check=check_service_name,
+    )
+
+    def __post_init__(self) -> None:
+        if self.certs is not None and self.mode == "peer":
+            raise ConfigError(
+                "bus certs is set but mode is peer: peers talk to each other directly, past "
+                "the router's access control; use mode client (HUGGIEBOT_MODE=client) with a "
+                "router that has the same certificate folder"
+            )
+
+    @property
+    def secure(self) -> bool:
+        return self.certs is not None
+
+    def _default(self, port: int | str) -> str:
+        return f"{'tls' if self.secure else 'tcp'}/127.0.0.1:{port}"
 
     def listen_endpoints(self) -> tuple[str, ...]:
         if self.listen is not None:
             return self.listen
         if self.mode == "peer":
-            return (f"tcp/127.0.0.1:{self.port}", "tcp/127.0.0.1:0")
+            return (self._default(self.port), self._default(0))
         if self.mode == "router":
-            return (f"tcp/127.0.0.1:{self.port}",)
+            return (self._default(self.port),)
         return ()
 
     def connect_endpoints(self) -> tuple[str, ...]:
         if self.connect is not None:
             return self.connect
-        return () if self.mode == "router" else (f"tcp/127.0.0.1:{self.port}",)
+        return () if self.mode == "router" else (self._default(self.port),)
 
 
 @dataclass(frozen=True)

@@ -316,9 +316,14 @@ ARM_PHASES = (
 
 @_message
 class ArmCommand(Message):
+    """``sender`` names who sent it; ``seq`` only grows per sender, across its restarts too
+    (behavior starts it from its start time in microseconds), so a replay is recognisable."""
+
     KIND = "arm_command"
+    VERSION = 2
     seq: Seq
     t: Time
+    sender: Annotated[str, Text(32)]
     id: Annotated[str, Text(64)]
     kind: Annotated[str, one_of(*ARM_COMMAND_KINDS)]
     params: Annotated[dict[str, Scalar], Mapping()]

@@ -51,6 +51,7 @@ from typing import Any, Final, Generic, TypeVar
 
 import zenoh
 
+from common import access
 from common.bus import open_session
 from common.codec import DecodeError
 from common.config import BusSettings, LogSettings, RuntimeSettings, Source, load
@@ -226,6 +227,8 @@ class Service:
         messages outside the clock window are passed on rather than dropped."""
         self.name = check_service_name(name)
         self.settings = settings or ServiceSettings.load()
+        self.identity = self.settings.bus.identity or (name if announce else access.OBSERVER)
+        """The name on this process's certificate, on a secure bus."""
         self.keys = Keys(robot or self.settings.bus.robot)
         self.counters = Counters()
         self.state = "starting"
@@ -275,10 +278,22 @@ class Service:
         """Decode any known message kind from ``key`` (tools such as ``bus echo``)."""
         self._subs.append(_Subscription(key, None, handler, max_bytes))
 
-    def publisher(self, key: str, msg_type: type[M], *, critical: bool = False) -> Publisher[M]:
+    def publisher(
+        self, key: str, msg_type: type[M], *, critical: bool = False, first_seq: int = 0
+    ) -> Publisher[M]:
         """``critical``: reliable, interactive-high priority, express, blocking when congested
-        (a command must not be dropped; a put may then wait for the network)."""
+        (a command must not be dropped; a put may then wait for the network). ``first_seq``:
+        the sequence number before the first message (so one can continue across restarts).
+        """
+        if self.settings.bus.secure and not access.may_put(self.identity, self.keys.robot, key):
+            log.error(
+                "%s is not among %s's keys in the access table: the router will drop every "
+                "message put on it",
+                key,
+                self.identity,
+            )
         pub = Publisher(self, key, msg_type, critical=critical)
+        pub.seq = first_seq
         self._pubs.append(pub)
         return pub
 
@@ -371,7 +386,7 @@ class Service:
                 signal.signal(sig, lambda *_: self._stop.set())
             if os.environ.get(FAULT_INJECTION_ENV) == "1":
                 self._install_fault_injection()
-        self.session = open_session(self.settings.bus, self._stop)
+        self.session = open_session(self.settings.bus, self._stop, self.identity)
         try:
             self._declare(self.session)
             self.state = "running"

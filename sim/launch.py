@@ -12,6 +12,7 @@ stops everything cleanly on Ctrl-C or after ``--duration``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import signal
@@ -77,6 +78,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--only-chest",
         action="store_true",
         help="only the chest: fake board, sensor and perception",
+    )
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="the secure bus: a router with mutual TLS and the access table (huggiebot config "
+        "acl), development certificates made in the run's folder, every service its client",
     )
 
 
@@ -289,6 +296,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
     logs.setup("sim", settings.log)
     ensure_model(args.model)
     workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
+    if args.secure:
+        settings = _secure(settings, workdir / "certs")
     service = Service("sim", settings)
     story = Story(seed=args.seed, pace=Pace.quick() if args.quick else Pace())
     world = World(service, story, workdir / "huggiechest")
@@ -318,6 +327,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
             ("arms", ["arms"]),
             ("behavior", ["behavior"]),
         ]
+    if settings.bus.secure:
+        wanted.insert(0, ("router", ["router"]))
     children = [Child(name, [*cli, *argv], env, workdir / f"{name}.log") for name, argv in wanted]
     started = time.monotonic()
 
@@ -337,10 +348,14 @@ def run(args: argparse.Namespace, source: Source) -> int:
         if args.duration and now - started >= args.duration:
             service.stop()
 
+    if settings.bus.secure:  # the launcher is a client: its router comes first
+        children[0].start()
+
     def start_world() -> None:
         world.board.start()
         for child in children:
-            child.start()
+            if child.popen is None:
+                child.start()
         log.info(
             "simulation up: %s; chest board on %s; logs in %s",
             ", ".join(c.name for c in children),
@@ -378,4 +393,16 @@ def _bus_env(settings: ServiceSettings) -> dict[str, str]:
     }
     if bus.connect is not None:
         env["HUGGIEBOT_CONNECT"] = ",".join(bus.connect)
+    if bus.certs is not None:
+        env["HUGGIEBOT_CERTS"] = str(bus.certs)
     return env
+
+
+def _secure(settings: ServiceSettings, folder: Path) -> ServiceSettings:
+    """Development certificates for every identity, and every process a client of the router."""
+    from common import access, certs
+
+    certs.make_folder(folder, access.IDENTITIES)
+    bus = dataclasses.replace(settings.bus, mode="client", certs=folder, connect=None)
+    log.info("secure bus: mutual TLS and the access table; certificates in %s", folder)
+    return dataclasses.replace(settings, bus=bus)

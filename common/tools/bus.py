@@ -8,7 +8,7 @@ import sys
 import time
 from typing import Any
 
-from common import logs
+from common import access, logs
 from common.bus import open_session
 from common.codec import DecodeError
 from common.config import Source
@@ -43,8 +43,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="publish a message from the command line",
         description="Publish a message: KIND is a message kind (see --list-kinds); FIELD=VALUE "
         "pairs give its fields, VALUE as JSON (text without quotes is taken as text). seq and "
-        "t are filled in when left out. Example: huggiebot bus pub arms/command arm_command "
-        'id=c1 kind=gesture \'params={"gesture": "rub"}\'',
+        "t are filled in when left out (seq: microseconds since 1970, so it grows across "
+        "runs). Example: huggiebot bus pub arms/command arm_command sender=behavior id=c1 "
+        'kind=gesture \'params={"gesture": "rub"}\'',
     )
     pub.add_argument("keyexpr", nargs="?", help="key, relative to the robot unless absolute")
     pub.add_argument("kind", nargs="?", help="message kind")
@@ -154,12 +155,20 @@ def _pub(settings: ServiceSettings, args: argparse.Namespace) -> int:
         return 2
     keys = Keys(settings.bus.robot)
     key = resolve_key(keys, args.keyexpr)
-    session = open_session(settings.bus)
+    identity = settings.bus.identity or access.OBSERVER
+    if settings.bus.secure and not access.may_put(identity, keys.robot, key):
+        print(
+            f"note: the access table does not let {identity!r} put on {key}; the router will "
+            "drop it (HUGGIEBOT_IDENTITY names the certificate to use)",
+            file=sys.stderr,
+        )
+    first_seq = int(time.time() * 1_000_000)  # numbers that grow across runs, like behavior's
+    session = open_session(settings.bus, identity=identity)
     try:
         publisher = session.declare_publisher(key)
         time.sleep(0.3)  # give the new publisher time to meet the subscribers
         for i in range(args.count):
-            msg = cls(**{"seq": i + 1, "t": time.time(), **fields})
+            msg = cls(**{"seq": first_seq + i, "t": time.time(), **fields})
             publisher.put(msg.encode())
             print(format_message(key, msg))
             if i + 1 < args.count:

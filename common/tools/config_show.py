@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import json
 import sys
 
 from common.config import BusSettings, ConfigError, Source, describe, load
@@ -30,8 +31,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "what",
         nargs="?",
         default="show",
-        choices=["show", "table"],
-        help="show: the effective values; table: every setting as a Markdown table",
+        choices=["show", "table", "acl", "acl-json"],
+        help="show: the effective values; table: every setting as a Markdown table; acl: who "
+        "may put and read each key on a secure bus; acl-json: the router's Zenoh "
+        "access_control section made from it, for this robot id (for zenohd too)",
     )
 
 
@@ -47,6 +50,15 @@ def _classes() -> list[tuple[str, type]]:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
+    if args.what in ("acl", "acl-json"):
+        from common import access
+
+        if args.what == "acl":
+            print(access.table())
+        else:
+            robot = load(BusSettings, "bus", source).robot
+            print(json.dumps({"access_control": access.zenoh_acl(robot)}, indent=2))
+        return 0
     classes = _classes()
     if args.what == "table":
         print("| environment | file | default | meaning |\n|---|---|---|---|")

@@ -116,6 +116,16 @@ class ArmsSettings:
     limit_margin_deg: float = setting(
         1.0, "targets keep this far inside the joint 2 and 3 ranges, deg", lo=0, hi=20
     )
+    senders: tuple[str, ...] = setting(
+        ("behavior",), "who may command the arms (the sender named in each ArmCommand)"
+    )
+    command_max_age_s: float = setting(
+        2.0,
+        "a command stamped further than this from the arms' clock is refused as stale or "
+        "replayed, s (0: off, for replays of old recordings)",
+        lo=0.0,
+        hi=3600,
+    )
 
 
 def check(s: ArmsSettings) -> ArmsSettings:

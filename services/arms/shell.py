@@ -34,6 +34,7 @@ from common.config import Source, load
 from common.fields import Scalar
 from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat
 from common.runtime import Service, ServiceSettings
+from services.arms.admission import CommandGate
 from services.arms.core import ArmController, Command, Event
 from services.arms.driver import ArmDriver, BusDriver, combined
 from services.arms.limits import ARMS
@@ -83,6 +84,8 @@ class ArmsShell:
         self.loop = FixedRateLoop(1.0 / settings.rate_hz, self.tick, self.clock)
         self.last_phase = ""
         self.silent_ticks = 0
+        self.gate = CommandGate.of(settings.senders, settings.command_max_age_s)
+        self.refused_commands = 0
         k = service.keys
         service.subscribe(k.arms_command, ArmCommand, self._on_command, critical=True)
         service.subscribe(k.heartbeat(BEHAVIOR), Heartbeat, self._on_heartbeat, critical=True)
@@ -92,7 +95,7 @@ class ArmsShell:
 
     # worker thread: hand over only ----------------------------------------------------------
     def _on_command(self, msg: ArmCommand, _key: str) -> None:
-        self.inputs.put(_Input("command", Command(msg.id, msg.kind, dict(msg.params))))
+        self.inputs.put(_Input("command", msg, at=time.time()))
 
     def _on_heartbeat(self, msg: Heartbeat, _key: str) -> None:
         self.inputs.put(_Input("heartbeat", at=self.clock.now()))
@@ -112,10 +115,7 @@ class ArmsShell:
             except queue.Empty:
                 break
             if item.kind == "command":
-                log.info(
-                    "command %s %s %s", item.payload.kind, item.payload.id, item.payload.params
-                )
-                events += self.core.command(item.payload, now)
+                events += self._command(item.payload, item.at, now)
             elif item.kind == "heartbeat":
                 self.core.heartbeat(item.at)
             else:
@@ -134,6 +134,21 @@ class ArmsShell:
         if out.phase != self.last_phase:
             log.info("phase %s", out.phase)
             self.last_phase = out.phase
+
+    def _command(self, msg: ArmCommand, received: float, now: float) -> list[Event]:
+        """Admit (``admission``), then carry out; a refused command never reaches the core, so
+        it cannot count as behavior's heartbeat either."""
+        log.info("command %s %s from %s %s", msg.kind, msg.id, msg.sender, dict(msg.params))
+        verdict = self.gate.check(msg.sender, msg.seq, msg.t, msg.kind, received)
+        if not verdict.take:
+            self.refused_commands += 1
+            why = verdict.objection or "refused"
+            return [Event("refused", msg.id, {"command": msg.kind, "reason": why})]
+        if verdict.objection is not None:
+            log.warning(
+                "%s taken although %s: letting go is always safe", msg.kind, verdict.objection
+            )
+        return self.core.command(Command(msg.id, msg.kind, dict(msg.params)), now)
 
     def _publish_state(self, phase: str, readings: dict[str, Any]) -> None:
         if any(arm not in readings for arm in ARMS):
@@ -168,6 +183,7 @@ class ArmsShell:
         out.update(self.loop.jitter_ms())
         out["loop_overruns"] = self.loop.overruns
         out["silent_ticks"] = self.silent_ticks
+        out["refused_commands"] = self.refused_commands
         return out
 
 

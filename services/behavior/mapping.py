@@ -95,10 +95,24 @@ def command_id(run: str, seq: int) -> str:
     return f"{run}-b{seq}"
 
 
+SENDER = "behavior"
+
+
 def arm_command_message(c: core.ArmCommand, seq: int, run: str) -> msg.ArmCommand:
     return msg.ArmCommand(
-        seq=seq, t=c.t, id=command_id(run, seq), kind=c.kind, params=dict(c.params)
+        seq=seq,
+        t=c.t,
+        sender=SENDER,
+        id=command_id(run, seq),
+        kind=c.kind,
+        params=dict(c.params),
     )
+
+
+def first_command_seq(wall_now: float) -> int:
+    """Where this run's ArmCommand numbers start: microseconds since 1970, so a restarted
+    behavior goes on above the last number the arms saw (they refuse any that does not grow)."""
+    return int(wall_now * 1_000_000)
 
 
 def speech_message(c: core.Say, seq: int) -> msg.Speech:

@@ -233,7 +233,12 @@ class BehaviorShell:
         """What releases or keeps a person safe is critical (fails the service if it raises);
         vision only starts hugs, so a bug there is logged and the service goes on."""
         k = service.keys
-        self.arms = service.publisher(k.arms_command, msg.ArmCommand, critical=True)
+        self.arms = service.publisher(
+            k.arms_command,
+            msg.ArmCommand,
+            critical=True,
+            first_seq=mapping.first_command_seq(self.wall()),
+        )
         self.heartbeats = service.publisher(k.heartbeat(service.name), msg.Heartbeat, critical=True)
         self.states = service.publisher(k.behavior_state, msg.BehaviorState)
         self.decision_pub = service.publisher(k.behavior_decision, msg.BehaviorDecision)
@@ -373,6 +378,7 @@ class BehaviorShell:
             msg.ArmCommand(
                 seq=seq,
                 t=t,
+                sender=mapping.SENDER,
                 id=mapping.command_id(self.run, seq),
                 kind="release",
                 params={"reason": FAILURE_REASON},

@@ -178,7 +178,7 @@ def _operator(name: str | None) -> str:
 def run(args: argparse.Namespace, source: Source) -> int:
     settings = ServiceSettings.load(source)
     logs.setup("wizard", settings.log)
-    session = open_session(settings.bus)
+    session = open_session(settings.bus, identity="wizard")
     console = Console(session, Keys(settings.bus.robot), _operator(args.operator), _print)
     try:
         if args.send:

@@ -52,9 +52,10 @@ def payloads(keys: Keys) -> dict[str, list[bytes]]:
             _pack("gesture_estimate", 1, 2, t, 5, "rub", ["x"] * 4, 1.0, False),
         ],
         keys.arms_command: [
-            _pack("arm_command", 1, 1, t, "x", "explode", {}),
-            _pack("arm_command", 1, 2, FUTURE_T, "future-estop", "estop", {}),
-            _pack("arm_command", 1, 3, t, "x", "gesture", {"gesture": ["rub"]}),
+            _pack("arm_command", 2, 1, t, "behavior", "x", "explode", {}),
+            _pack("arm_command", 2, 2, FUTURE_T, "behavior", "future-estop", "estop", {}),
+            _pack("arm_command", 2, 3, t, "behavior", "x", "gesture", {"gesture": ["rub"]}),
+            _pack("arm_command", 1, 4, t, "old-schema", "invite", {}),
         ],
         keys.arms_event: [
             _pack("arm_event", 1, 1, t, "x", "released", {"reason": [1]}),

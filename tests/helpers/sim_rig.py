@@ -163,7 +163,12 @@ class SimRig:
     def command(self, kind: str, **params: float | str | None) -> float:
         at = time.time()
         msg = ArmCommand(
-            seq=self.tx.next_seq(), t=at, id=f"test-{kind}-{int(at)}", kind=kind, params=params
+            seq=self.tx.next_seq(),
+            t=at,
+            sender="behavior",
+            id=f"test-{kind}-{int(at)}",
+            kind=kind,
+            params=params,
         )
         self.tx.put(KEYS.arms_command, msg)
         return at

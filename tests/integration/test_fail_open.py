@@ -219,7 +219,14 @@ class ArmsOnly:
         self.tx.close()
 
     def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
-        msg = ArmCommand(seq=self.tx.next_seq(), t=time.time(), id=cmd_id, kind=kind, params=params)
+        msg = ArmCommand(
+            seq=self.tx.next_seq(),
+            t=time.time(),
+            sender="behavior",
+            id=cmd_id,
+            kind=kind,
+            params=params,
+        )
         self.tx.put(KEYS.arms_command, msg)
 
     def event(self, kind: str, cmd_id: str, timeout: float) -> ArmEvent:

@@ -54,7 +54,9 @@ class Raw:
 
     def command(self, cmd_id: str) -> None:
         self.seq += 1
-        msg = ArmCommand(seq=self.seq, t=time.time(), id=cmd_id, kind="rest", params={})
+        msg = ArmCommand(
+            seq=self.seq, t=time.time(), sender="behavior", id=cmd_id, kind="rest", params={}
+        )
         self.put(KEYS.arms_command, msg.encode())
 
     def close(self) -> None:
@@ -256,7 +258,9 @@ def test_a_critical_publisher_sends_with_command_qos(bus_port: int) -> None:
         wait_until(lambda: service.state == "running", timeout=10)
 
         def both_seen() -> bool:
-            critical.put(ArmCommand(seq=1, t=time.time(), id="c", kind="rest", params={}))
+            critical.put(
+                ArmCommand(seq=1, t=time.time(), sender="behavior", id="c", kind="rest", params={})
+            )
             normal.put(ChestSample(seq=1, t=time.time(), pressure_pa=1e5, mic=1))
             with lock:
                 return len(seen) == 2

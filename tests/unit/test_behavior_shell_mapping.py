@@ -539,7 +539,9 @@ class FakeService:
     starts: list[Callable[[], None]] = field(default_factory=list)
     status_detail: Callable[[], dict[str, Any]] = dict
 
-    def publisher(self, key: str, _type: type, *, critical: bool = False) -> FakePublisher:
+    def publisher(
+        self, key: str, _type: type, *, critical: bool = False, first_seq: int = 0
+    ) -> FakePublisher:
         self.publishers[key] = FakePublisher(key, critical)
         return self.publishers[key]
 

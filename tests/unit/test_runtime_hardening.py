@@ -401,7 +401,7 @@ def sample(seq: int, mic: int = 3, t: float | None = None) -> ChestSample:
 
 
 def command(cmd_id: str) -> ArmCommand:
-    return ArmCommand(seq=1, t=time.time(), id=cmd_id, kind="rest", params={})
+    return ArmCommand(seq=1, t=time.time(), sender="behavior", id=cmd_id, kind="rest", params={})
 
 
 @contextlib.contextmanager
