@@ -20,7 +20,14 @@ M = TypeVar("M", bound=Message)
 class Probe(Generic[M]):
     """Collects every ``msg_type`` on ``key``; counts payloads that fail to decode."""
 
-    def __init__(self, port: int, key: str, msg_type: type[M]) -> None:
+    def __init__(
+        self,
+        port: int,
+        key: str,
+        msg_type: type[M],
+        settings: BusSettings | None = None,
+        identity: str = "observer",
+    ) -> None:
         self.key = key
         self.msg_type = msg_type
         self.got: list[M] = []
@@ -28,7 +35,7 @@ class Probe(Generic[M]):
         self.arrivals: list[float] = []  # time.time() when each message in ``got`` arrived
         self.invalid = 0
         self._lock = threading.Lock()
-        self._session = open_session(BusSettings(port=port))
+        self._session = open_session(settings or BusSettings(port=port), identity=identity)
         self._sub = self._session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:

@@ -13,8 +13,12 @@ from common.messages import Message
 
 
 class Sender:
-    def __init__(self, port: int) -> None:
-        self._session = open_session(BusSettings(port=port))
+    """``settings`` and ``identity``: a client of a secure router, with that certificate."""
+
+    def __init__(
+        self, port: int, settings: BusSettings | None = None, identity: str = "observer"
+    ) -> None:
+        self._session = open_session(settings or BusSettings(port=port), identity=identity)
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._lock = threading.Lock()
         self.seq = 0

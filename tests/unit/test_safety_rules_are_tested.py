@@ -15,11 +15,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from common import runtime
-from services.arms import contact, core, plausibility, release
+from common import access, runtime
+from services.arms import admission, contact, core, plausibility, release
 from services.behavior import core as behavior
 from sim.arms import failsafe
 from tests.unit import (
+    test_access,
+    test_arms_admission,
     test_arms_core,
     test_arms_failsafe,
     test_arms_plausibility,
@@ -121,7 +123,22 @@ def _invite_at_start(real: Callable[..., Any]) -> Callable[..., Any]:
     return initial
 
 
+def _refuse_like_any_other(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def check(
+        self: admission.CommandGate, sender: str, seq: int, t: float, kind: str, now: float
+    ) -> Any:
+        objection = self._objection(sender, seq, t, now)
+        return admission.Verdict(objection is None, objection)
+
+    return check
+
+
+def _everyone_publishes(_real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda _identity: [r.key for r in access.ROUTES]
+
+
 C, R, P = test_arms_core, test_arms_release, test_arms_plausibility
+G = test_arms_admission
 B = test_behavior_core
 RULES = [
     Rule(
@@ -259,6 +276,31 @@ RULES = [
         "initial_state",
         _invite_at_start,
         (B.test_a_fresh_behavior_invites_nobody_until_its_space_was_seen_empty,),
+    ),
+    Rule(
+        "the arms refuse replayed, stale and foreign commands",
+        admission.CommandGate,
+        "_objection",
+        _never,
+        (
+            G.test_duplicates_and_replays_are_refused_with_their_reason,
+            G.test_stale_and_future_commands_are_refused_and_the_age_check_can_be_off,
+            G.test_a_sender_not_allowed_is_refused,
+        ),
+    ),
+    Rule(
+        "release and e-stop pass the arms' gate whatever it objects",
+        admission.CommandGate,
+        "check",
+        _refuse_like_any_other,
+        (G.test_release_and_estop_are_always_taken_but_the_objection_is_kept,),
+    ),
+    Rule(
+        "only behavior may put on arms/command (the access table)",
+        access,
+        "published_by",
+        _everyone_publishes,
+        (test_access.test_who_may_move_the_arms,),
     ),
 ]
 

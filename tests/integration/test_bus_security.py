@@ -1,0 +1,198 @@
+"""The secure bus over a real router on loopback: mutual TLS, the access table, and the arms'
+own checks on who commands them."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+import pytest
+import zenoh
+
+from common import access, certs
+from common.bus import BusUnavailableError, open_session
+from common.config import BusSettings
+from common.keys import Keys
+from common.messages import ArmCommand, ArmEvent, Heartbeat, JointCommand, Message
+from tests.helpers.bus_probe import Probe
+from tests.helpers.bus_send import Sender
+from tests.helpers.procs import Proc, Procs, wait_until
+
+pytestmark = pytest.mark.integration
+KEYS = Keys("huggie")
+M = TypeVar("M", bound=Message)
+QUIET_S = 1.5
+"""How long a message that the router drops is given to show up anyway."""
+
+
+@dataclass(frozen=True)
+class SecureBus:
+    port: int
+    folder: Path
+    router: Proc
+
+    def settings(self, **changes: object) -> BusSettings:
+        base: dict[str, object] = {
+            "port": self.port,
+            "mode": "client",
+            "certs": self.folder,
+            "no_router": "exit",
+            "retry_s": 3.0,
+        }
+        return BusSettings(**{**base, **changes})  # type: ignore[arg-type]
+
+    def sender(self, identity: str) -> Sender:
+        return Sender(self.port, self.settings(), identity)
+
+    def probe(self, key: str, msg_type: type[M], identity: str) -> Probe[M]:
+        return Probe(self.port, key, msg_type, self.settings(), identity)
+
+
+@pytest.fixture
+def secure(procs: Procs, bus_port: int, tmp_path: Path) -> Iterator[SecureBus]:
+    folder = tmp_path / "certs"
+    certs.make_folder(folder, access.IDENTITIES)
+    env = {"HUGGIEBOT_CERTS": str(folder), "HUGGIEBOT_MODE": "client"}
+    router = procs.huggiebot("router", name="router", env=env)
+    router.wait_for_output("access control: deny by default", timeout=15)
+    yield SecureBus(bus_port, folder, router)
+
+
+def command(sender: str, seq: int, kind: str = "invite", age_s: float = 0.0) -> ArmCommand:
+    return ArmCommand(
+        seq=seq, t=time.time() - age_s, sender=sender, id=f"c{seq}", kind=kind, params={}
+    )
+
+
+def _open_with_tls(port: int, tls: dict[str, str]) -> zenoh.Session:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([f"tls/127.0.0.1:{port}"]))
+    conf.insert_json5("connect/timeout_ms", "3000")
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    for name, value in tls.items():
+        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
+    return zenoh.open(conf)
+
+
+def test_a_client_without_a_certificate_of_ours_cannot_connect(
+    secure: SecureBus, tmp_path: Path
+) -> None:
+    ca = str(secure.folder / "ca.pem")
+    with pytest.raises(zenoh.ZError):  # trusts our CA, presents no certificate
+        _open_with_tls(secure.port, {"root_ca_certificate": ca})
+    other = tmp_path / "other-ca"
+    certs.make_folder(other, ["behavior"])  # a certificate named right, from another CA
+    with pytest.raises(zenoh.ZError):
+        _open_with_tls(
+            secure.port,
+            {
+                "root_ca_certificate": ca,
+                "enable_mtls": "true",
+                "connect_certificate": str(other / "behavior.pem"),
+                "connect_private_key": str(other / "behavior.key"),
+            },
+        )
+    with pytest.raises(BusUnavailableError):  # plain TCP: the router listens on TLS only
+        open_session(BusSettings(port=secure.port, mode="client", no_router="exit", retry_s=3))
+    with secure.sender("behavior"):  # the control: our own certificate connects
+        pass
+
+
+def test_only_behavior_may_command_the_arms_and_only_the_arms_may_drive(
+    procs: Procs, secure: SecureBus
+) -> None:
+    arms = procs.huggiebot(
+        "arms", name="arms", env={"HUGGIEBOT_CERTS": str(secure.folder), "HUGGIEBOT_MODE": "client"}
+    )
+    arms.wait_for_output("bus open: client mode.*mutual TLS as arms", timeout=20)
+    with (
+        secure.probe(KEYS.arms_event, ArmEvent, "observer") as events,
+        secure.probe(KEYS.driver_command("left"), JointCommand, "arms-sim") as driver,
+        secure.sender("perception") as perception,
+        secure.sender("behavior") as behavior,
+        secure.sender("arms") as arms_cert,
+    ):
+        time.sleep(0.5)  # the probes' subscriptions reach the router
+        base = int(time.time() * 1e6)
+        perception.put(KEYS.arms_command, command("behavior", base + 1))
+        perception.put(KEYS.driver_command("left"), _velocities(seq=1))
+        time.sleep(QUIET_S)
+        assert events.snapshot() == [], "the arms answered a command the router should drop"
+        assert driver.snapshot() == [], "a driver command from perception reached the driver"
+
+        behavior.put(KEYS.arms_command, command("behavior", base + 2))
+        arms_cert.put(KEYS.driver_command("left"), _velocities(seq=2))
+        seen = wait_until(
+            lambda: [e for e in events.snapshot() if e.command_id == f"c{base + 2}"], 10
+        )
+        assert seen[0].kind == "refused" and "waiting for joint feedback" in str(
+            seen[0].detail["reason"]
+        )
+        wait_until(driver.snapshot, 5)
+        assert [m.seq for m in driver.snapshot()] == [2]
+    assert "not among" not in arms.stderr(), "the arms use a key the access table lacks"
+
+
+def _velocities(seq: int) -> JointCommand:
+    return JointCommand(seq=seq, t=time.time(), arm="left", velocities_dps=np.zeros(6))
+
+
+def test_a_forged_heartbeat_never_reaches_the_watchdog(secure: SecureBus) -> None:
+    with (
+        secure.probe(KEYS.heartbeat("behavior"), Heartbeat, "arms") as watchdog,
+        secure.sender("perception") as forger,
+        secure.sender("behavior") as behavior,
+    ):
+        time.sleep(0.5)
+        beat = Heartbeat(seq=1, t=time.time(), service="behavior", handled=1)
+        forger.put(KEYS.heartbeat("behavior"), beat)
+        time.sleep(QUIET_S)
+        assert watchdog.snapshot() == []
+        behavior.put(KEYS.heartbeat("behavior"), beat)
+        wait_until(watchdog.snapshot, 5)
+
+
+def test_the_arms_refuse_replayed_stale_and_foreign_commands_but_always_release(
+    procs: Procs, secure: SecureBus
+) -> None:
+    arms = procs.huggiebot(
+        "arms", name="arms", env={"HUGGIEBOT_CERTS": str(secure.folder), "HUGGIEBOT_MODE": "client"}
+    )
+    arms.wait_for_output("bus open: client mode", timeout=20)
+    with (
+        secure.probe(KEYS.arms_event, ArmEvent, "observer") as events,
+        secure.sender("behavior") as behavior,
+    ):
+        time.sleep(0.5)
+        base = int(time.time() * 1e6)
+
+        def answer(cmd: ArmCommand) -> ArmEvent:
+            before = len(events.snapshot())
+            behavior.put(KEYS.arms_command, cmd)
+            found: list[ArmEvent] = wait_until(lambda: events.snapshot()[before:], 10)
+            return found[0]
+
+        first = command("behavior", base + 10)
+        assert "waiting for joint feedback" in str(
+            answer(first).detail["reason"]
+        )  # taken, then judged
+        cases = {
+            "duplicate": first,
+            "replayed": command("behavior", base + 5),
+            "stale": command("behavior", base + 20, age_s=10.0),
+            "may not command": command("wizard", base + 30),
+        }
+        for why, cmd in cases.items():
+            got = answer(cmd)
+            assert got.kind == "refused" and why in str(got.detail["reason"]), (why, got)
+        released = answer(command("behavior", base + 5, kind="release"))  # a replay, but release
+        assert released.kind in ("accepted", "released"), released
+    arms.wait_for_output("release taken although replayed", timeout=5)
+    refusals = arms.stderr().count("event refused")
+    assert refusals == len(cases) + 1, "each refusal (the first invite's too) is a log line"
