@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 
 from common import logs
@@ -24,8 +23,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    settings = ServiceSettings.load(source)
-    settings = dataclasses.replace(settings, bus=dataclasses.replace(settings.bus, mode="router"))
+    bus = {**source.overrides.get("bus", {}), "mode": "router"}  # whatever the env says
+    settings = ServiceSettings.load(source.with_section("bus", bus))
     logs.setup("router", settings.log)
     service = Service("router", settings)
 
@@ -36,6 +35,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         return {"peers": len(list(info.peers_zid())), "routers": len(list(info.routers_zid()))}
 
     service.status_detail = detail
+
     def up() -> None:
         log.info("router up on %s", list(settings.bus.listen_endpoints()))
         if settings.bus.secure:

@@ -57,8 +57,7 @@ class SecureBus:
 def secure(procs: Procs, bus_port: int, tmp_path: Path) -> Iterator[SecureBus]:
     folder = tmp_path / "certs"
     certs.make_folder(folder, access.IDENTITIES)
-    env = {"HUGGIEBOT_CERTS": str(folder), "HUGGIEBOT_MODE": "client"}
-    router = procs.huggiebot("router", name="router", env=env)
+    router = procs.huggiebot("router", name="router", env={"HUGGIEBOT_CERTS": str(folder)})
     router.wait_for_output("access control: deny by default", timeout=15)
     yield SecureBus(bus_port, folder, router)
 

@@ -12,10 +12,23 @@ from tests.helpers.procs import Procs
 pytestmark = pytest.mark.integration
 
 
-def test_the_simulated_robot_hugs_a_visitor_and_stops_cleanly(procs: Procs, tmp_path: Path) -> None:
+def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
+    procs: Procs, tmp_path: Path
+) -> None:
+    """The model is trained first; then every service is a client of a router with mutual TLS
+    and the access table, so if the table lacked a key some service needs, no hug would happen.
+    (The open default bus runs the whole robot in the fault-injection suite.)"""
     model = tmp_path / "gesture.onnx"  # missing: the sim trains its own first
     sim = procs.huggiebot(
-        "sim", "--duration", "35", "--summary-every", "1", "--model", str(model), name="sim"
+        "sim",
+        "--secure",
+        "--duration",
+        "35",
+        "--summary-every",
+        "1",
+        "--model",
+        str(model),
+        name="sim",
     )
     assert sim.wait(timeout=150) == 0, sim.stderr()[-3000:]
     err = sim.stderr()
@@ -27,19 +40,7 @@ def test_the_simulated_robot_hugs_a_visitor_and_stops_cleanly(procs: Procs, tmp_
     assert rates and 40 <= sorted(rates)[len(rates) // 2] <= 50, sim.stdout()[-2000:]
     assert "robot: closing" in sim.stdout() or "robot: embraced" in sim.stdout()
     assert "Traceback" not in err
-
-
-def test_the_whole_robot_hugs_on_the_secure_bus(procs: Procs, gesture_model: Path) -> None:
-    """Every service a client of a router with mutual TLS and the access table: if the table
-    lacked a key some service needs, this hug would not happen."""
-    sim = procs.huggiebot(
-        "sim", "--secure", "--quick", "--duration", "40", "--model", str(gesture_model), name="sim"
-    )
-    assert sim.wait(timeout=120) == 0, sim.stderr()[-3000:]
-    err = sim.stderr()
     assert "secure bus: mutual TLS" in err
-    done = re.search(r"simulation stopped after (\d+) visitor\(s\) and (\d+) hug\(s\)", err)
-    assert done and int(done.group(2)) >= 1, err[-3000:]
     everyone = "up: arms,arms-sim,behavior,perception,router,sensor,sim,vision"
     assert everyone in sim.stdout(), sim.stdout()[-2000:]
     logs = re.search(r"logs kept in (\S+)", err)
