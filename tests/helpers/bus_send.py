@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import threading
+import time
 from types import TracebackType
 
 import zenoh
 
 from common.bus import open_session
 from common.config import BusSettings
-from common.messages import Message
+from common.messages import ArmCommand, Message
 
 
 class Sender:
@@ -59,3 +60,10 @@ class Sender:
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def behavior_command(seq: int, kind: str, cmd_id: str, **params: float | str | None) -> ArmCommand:
+    """An ArmCommand as the behavior service sends it, stamped now."""
+    return ArmCommand(
+        seq=seq, t=time.time(), sender="behavior", id=cmd_id, kind=kind, params=params
+    )

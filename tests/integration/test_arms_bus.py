@@ -10,9 +10,9 @@ from collections.abc import Iterator
 import pytest
 
 from common.keys import Keys
-from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat, SimPerson, SimTruth
+from common.messages import ArmEvent, ArmState, Heartbeat, SimPerson, SimTruth
 from tests.helpers.bus_probe import Probe
-from tests.helpers.bus_send import Sender
+from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.integration
@@ -42,15 +42,7 @@ class Behavior:
             )
 
     def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
-        msg = ArmCommand(
-            seq=self.tx.next_seq(),
-            t=time.time(),
-            sender="behavior",
-            id=cmd_id,
-            kind=kind,
-            params=params,
-        )
-        self.tx.put(KEYS.arms_command, msg)
+        self.tx.put(KEYS.arms_command, behavior_command(self.tx.next_seq(), kind, cmd_id, **params))
 
     def vanish(self) -> None:
         self.stop.set()

@@ -49,6 +49,13 @@ class SecureBus:
     def sender(self, identity: str) -> Sender:
         return Sender(self.port, self.settings(), identity)
 
+    def start_arms(self, procs: Procs) -> Proc:
+        """The real arms service, a client of the secure router with the arms' certificate."""
+        env = {"HUGGIEBOT_CERTS": str(self.folder), "HUGGIEBOT_MODE": "client"}
+        arms = procs.huggiebot("arms", name="arms", env=env)
+        arms.wait_for_output("bus open: client mode.*mutual TLS as arms", timeout=20)
+        return arms
+
     def probe(self, key: str, msg_type: type[M], identity: str) -> Probe[M]:
         return Probe(self.port, key, msg_type, self.settings(), identity)
 
@@ -106,10 +113,7 @@ def test_a_client_without_a_certificate_of_ours_cannot_connect(
 def test_only_behavior_may_command_the_arms_and_only_the_arms_may_drive(
     procs: Procs, secure: SecureBus
 ) -> None:
-    arms = procs.huggiebot(
-        "arms", name="arms", env={"HUGGIEBOT_CERTS": str(secure.folder), "HUGGIEBOT_MODE": "client"}
-    )
-    arms.wait_for_output("bus open: client mode.*mutual TLS as arms", timeout=20)
+    arms = secure.start_arms(procs)
     with (
         secure.probe(KEYS.arms_event, ArmEvent, "observer") as events,
         secure.probe(KEYS.driver_command("left"), JointCommand, "arms-sim") as driver,
@@ -160,10 +164,7 @@ def test_a_forged_heartbeat_never_reaches_the_watchdog(secure: SecureBus) -> Non
 def test_the_arms_refuse_replayed_stale_and_foreign_commands_but_always_release(
     procs: Procs, secure: SecureBus
 ) -> None:
-    arms = procs.huggiebot(
-        "arms", name="arms", env={"HUGGIEBOT_CERTS": str(secure.folder), "HUGGIEBOT_MODE": "client"}
-    )
-    arms.wait_for_output("bus open: client mode", timeout=20)
+    arms = secure.start_arms(procs)
     with (
         secure.probe(KEYS.arms_event, ArmEvent, "observer") as events,
         secure.sender("behavior") as behavior,

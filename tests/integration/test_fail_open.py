@@ -26,7 +26,6 @@ import numpy as np
 import pytest
 
 from common.messages import (
-    ArmCommand,
     ArmEvent,
     ArmState,
     Heartbeat,
@@ -37,7 +36,7 @@ from common.messages import (
 )
 from tests.helpers import malformed
 from tests.helpers.bus_probe import Probe
-from tests.helpers.bus_send import Sender
+from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
 from tests.helpers.sim_rig import KEYS, Outcome, SimRig
 
@@ -219,15 +218,7 @@ class ArmsOnly:
         self.tx.close()
 
     def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
-        msg = ArmCommand(
-            seq=self.tx.next_seq(),
-            t=time.time(),
-            sender="behavior",
-            id=cmd_id,
-            kind=kind,
-            params=params,
-        )
-        self.tx.put(KEYS.arms_command, msg)
+        self.tx.put(KEYS.arms_command, behavior_command(self.tx.next_seq(), kind, cmd_id, **params))
 
     def event(self, kind: str, cmd_id: str, timeout: float) -> ArmEvent:
         def found() -> ArmEvent | None:
