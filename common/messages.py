@@ -316,8 +316,9 @@ ARM_PHASES = (
 
 @_message
 class ArmCommand(Message):
-    """``sender`` names who sent it; ``seq`` only grows per sender, across its restarts too
-    (behavior starts it from its start time in microseconds), so a replay is recognisable."""
+    """``sender`` names who sent it; ``seq`` grows per sender, across its restarts too
+    (behavior starts it from its start time in microseconds), so a number is never reused and
+    a replayed command is recognisable (services/arms/admission.py)."""
 
     KIND = "arm_command"
     VERSION = 2

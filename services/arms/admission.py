@@ -1,10 +1,15 @@
 """Which ArmCommands the arms take at all: a sender allowed to command them, a command stamped
-near now, and a sequence number that only grows per sender.
+near now, and one never seen before.
 
 The router's access table already keeps everyone but behavior off ``arms/command``; this is the
 second wall, for a bus without access control, a misconfigured one, or a recording replayed by
-mistake. A duplicate, a replayed old command, a stale or future-stamped one, or one from a
-sender not in ``senders`` is refused with its reason.
+mistake. A command from a sender not in ``senders``, one stamped further than ``max_age_s``
+from the arms' clock (an old command replayed), and one whose ``(sender, seq)`` was already
+taken (a recent one replayed, or a duplicate) are refused with their reason. Numbers are
+remembered for a few freshness windows, long enough that a replay is stale by the time it is
+forgotten. They are not required to grow across processes: two processes sending as one sender
+(a restarted behavior beside a dying one, an operator's ``bus pub``) must not lock each other
+out.
 
 A release or an emergency stop is never refused here: opening the arms can only let someone
 go, and refusing it to guard against a forgery would trade a nuisance for a trap. The gate still
@@ -13,10 +18,13 @@ says what it would have objected to, so the shell can log it.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 ALWAYS_TAKEN = frozenset({"release", "estop"})
+MEMORY = 4096
+"""At most this many recent (sender, seq) pairs are remembered."""
 
 
 @dataclass(frozen=True)
@@ -29,17 +37,24 @@ class Verdict:
 class CommandGate:
     senders: frozenset[str]
     max_age_s: float
-    last_seq: dict[str, int] = field(default_factory=dict)
+    _seen: set[tuple[str, int]] = field(default_factory=set)
+    _order: deque[tuple[float, str, int]] = field(default_factory=deque)
 
     @classmethod
     def of(cls, senders: Iterable[str], max_age_s: float) -> CommandGate:
         return cls(frozenset(senders), max_age_s)
 
+    @property
+    def remember_s(self) -> float:
+        return max(4.0 * self.max_age_s, 10.0)
+
     def check(self, sender: str, seq: int, t: float, kind: str, now: float) -> Verdict:
         """``now``: the arms' wall clock, on the same scale as the command's ``t``."""
+        self._forget(now)
         objection = self._objection(sender, seq, t, now)
         if objection is None:
-            self.last_seq[sender] = seq
+            self._seen.add((sender, seq))
+            self._order.append((now, sender, seq))
             return Verdict(True, None)
         return Verdict(kind in ALWAYS_TAKEN, objection)
 
@@ -53,8 +68,13 @@ class CommandGate:
                 return f"stale: stamped {age:.2f} s ago (limit {self.max_age_s:g} s)"
             if age < -self.max_age_s:
                 return f"stamped {-age:.2f} s in the future (limit {self.max_age_s:g} s)"
-        last = self.last_seq.get(sender)
-        if last is not None and seq <= last:
-            what = "duplicate" if seq == last else "replayed"
-            return f"{what}: seq {seq} from {sender} is not after {last}"
+        if (sender, seq) in self._seen:
+            return f"duplicate: seq {seq} from {sender} was already taken"
         return None
+
+    def _forget(self, now: float) -> None:
+        while self._order and (
+            len(self._order) >= MEMORY or now - self._order[0][0] > self.remember_s
+        ):
+            _, sender, seq = self._order.popleft()
+            self._seen.discard((sender, seq))

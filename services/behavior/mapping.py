@@ -111,7 +111,7 @@ def arm_command_message(c: core.ArmCommand, seq: int, run: str) -> msg.ArmComman
 
 def first_command_seq(wall_now: float) -> int:
     """Where this run's ArmCommand numbers start: microseconds since 1970, so a restarted
-    behavior goes on above the last number the arms saw (they refuse any that does not grow)."""
+    behavior never reuses a number the arms remember (they refuse a number taken before)."""
     return int(wall_now * 1_000_000)
 
 

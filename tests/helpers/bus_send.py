@@ -62,8 +62,26 @@ class Sender:
         self.close()
 
 
-def behavior_command(seq: int, kind: str, cmd_id: str, **params: float | str | None) -> ArmCommand:
-    """An ArmCommand as the behavior service sends it, stamped now."""
+class _CommandNumbers:
+    """ArmCommand numbers as behavior makes them: microseconds since 1970, always growing, so
+    the arms (which refuse a number that does not grow) take a test's commands after a real
+    behavior's."""
+
+    def __init__(self) -> None:
+        self._last = 0
+        self._lock = threading.Lock()
+
+    def next(self) -> int:
+        with self._lock:
+            self._last = max(self._last + 1, time.time_ns() // 1000)
+            return self._last
+
+
+_NUMBERS = _CommandNumbers()
+
+
+def behavior_command(kind: str, cmd_id: str, **params: float | str | None) -> ArmCommand:
+    """An ArmCommand as the behavior service sends it, stamped and numbered now."""
     return ArmCommand(
-        seq=seq, t=time.time(), sender="behavior", id=cmd_id, kind=kind, params=params
+        seq=_NUMBERS.next(), t=time.time(), sender="behavior", id=cmd_id, kind=kind, params=params
     )

@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from common.keys import Keys
-from common.messages import ArmCommand, ArmEvent, ServiceStatus, SimTruth
+from common.messages import ArmEvent, ServiceStatus, SimTruth
 from tests.helpers.bus_probe import Probe
-from tests.helpers.bus_send import Sender
+from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Proc, Procs, wait_until
 
 KEYS = Keys("huggie")
@@ -162,13 +162,5 @@ class SimRig:
 
     def command(self, kind: str, **params: float | str | None) -> float:
         at = time.time()
-        msg = ArmCommand(
-            seq=self.tx.next_seq(),
-            t=at,
-            sender="behavior",
-            id=f"test-{kind}-{int(at)}",
-            kind=kind,
-            params=params,
-        )
-        self.tx.put(KEYS.arms_command, msg)
+        self.tx.put(KEYS.arms_command, behavior_command(kind, f"test-{kind}-{int(at)}", **params))
         return at

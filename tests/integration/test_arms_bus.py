@@ -42,7 +42,7 @@ class Behavior:
             )
 
     def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
-        self.tx.put(KEYS.arms_command, behavior_command(self.tx.next_seq(), kind, cmd_id, **params))
+        self.tx.put(KEYS.arms_command, behavior_command(kind, cmd_id, **params))
 
     def vanish(self) -> None:
         self.stop.set()

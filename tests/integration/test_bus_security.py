@@ -161,7 +161,7 @@ def test_a_forged_heartbeat_never_reaches_the_watchdog(secure: SecureBus) -> Non
         wait_until(watchdog.snapshot, 5)
 
 
-def test_the_arms_refuse_replayed_stale_and_foreign_commands_but_always_release(
+def test_the_arms_refuse_replayed_and_foreign_commands_but_always_release(
     procs: Procs, secure: SecureBus
 ) -> None:
     arms = secure.start_arms(procs)
@@ -183,16 +183,17 @@ def test_the_arms_refuse_replayed_stale_and_foreign_commands_but_always_release(
             answer(first).detail["reason"]
         )  # taken, then judged
         cases = {
-            "duplicate": first,
-            "replayed": command("behavior", base + 5),
-            "stale": command("behavior", base + 20, age_s=10.0),
+            "duplicate": first,  # a recent command replayed
+            "stale": command("behavior", base + 5, age_s=10.0),  # an old one replayed
             "may not command": command("wizard", base + 30),
         }
         for why, cmd in cases.items():
             got = answer(cmd)
             assert got.kind == "refused" and why in str(got.detail["reason"]), (why, got)
-        released = answer(command("behavior", base + 5, kind="release"))  # a replay, but release
-        assert released.kind in ("accepted", "released"), released
-    arms.wait_for_output("release taken although replayed", timeout=5)
+        replayed_release = command("behavior", base + 40, kind="release")
+        assert answer(replayed_release).kind in ("accepted", "released")
+        again = answer(replayed_release)  # a duplicate, but a release: taken all the same
+        assert again.kind in ("accepted", "released"), again
+    arms.wait_for_output("release taken although duplicate", timeout=5)
     refusals = arms.stderr().count("event refused")
     assert refusals == len(cases) + 1, "each refusal (the first invite's too) is a log line"

@@ -218,7 +218,7 @@ class ArmsOnly:
         self.tx.close()
 
     def send(self, kind: str, cmd_id: str, **params: float | str | None) -> None:
-        self.tx.put(KEYS.arms_command, behavior_command(self.tx.next_seq(), kind, cmd_id, **params))
+        self.tx.put(KEYS.arms_command, behavior_command(kind, cmd_id, **params))
 
     def event(self, kind: str, cmd_id: str, timeout: float) -> ArmEvent:
         def found() -> ArmEvent | None:
@@ -262,15 +262,23 @@ class ArmsOnly:
         return events[-1].kind if events else None
 
     def _reached(self, start: float, cmd_id: str, kind: str, timeout: float) -> bool:
+        """Whether the command got as far as ``kind``; a refusal (the arms may still be waiting
+        for the driver's first readings), a fault or a release means: try again."""
+
         def done() -> str | None:
             for e in self.events.snapshot():
                 if e.t > start and (e.command_id == cmd_id and e.kind == kind):
                     return "ok"
+                if e.t > start and e.command_id == cmd_id and e.kind == "refused":
+                    return "refused"
                 if e.t > start and e.kind in ("fault", "released"):
                     return e.kind
             return None
 
-        return bool(wait_until(done, timeout) == "ok")
+        outcome = wait_until(done, timeout)
+        if outcome == "refused":
+            time.sleep(0.5)
+        return bool(outcome == "ok")
 
     def lean_until_free(self, ramp_n_per_s: float = 60.0) -> tuple[float, float, float]:
         """Ramp the lean-back up; returns (force at the release, N; seconds from the start of

@@ -1,8 +1,8 @@
-"""The arms' own gate: sender, age and sequence of every ArmCommand."""
+"""The arms' own gate: sender, age and novelty of every ArmCommand."""
 
 from __future__ import annotations
 
-from services.arms.admission import CommandGate
+from services.arms.admission import MEMORY, CommandGate
 
 NOW = 1_800_000_000.0
 
@@ -11,20 +11,20 @@ def gate(max_age_s: float = 2.0) -> CommandGate:
     return CommandGate.of(["behavior"], max_age_s)
 
 
-def test_a_fresh_growing_command_from_behavior_is_taken() -> None:
+def test_fresh_new_commands_from_behavior_are_taken() -> None:
     g = gate()
     assert g.check("behavior", 10, NOW - 0.1, "invite", NOW).take
     assert g.check("behavior", 11, NOW, "embrace", NOW).take
 
 
-def test_duplicates_and_replays_are_refused_with_their_reason() -> None:
+def test_a_replay_is_refused_as_a_duplicate_while_fresh_and_as_stale_after() -> None:
     g = gate()
     assert g.check("behavior", 10, NOW, "invite", NOW).take
-    dup = g.check("behavior", 10, NOW, "invite", NOW)
-    old = g.check("behavior", 3, NOW, "invite", NOW)
+    dup = g.check("behavior", 10, NOW, "invite", NOW + 0.5)
     assert not dup.take and "duplicate" in (dup.objection or "")
-    assert not old.take and "replayed" in (old.objection or "")
-    assert g.check("behavior", 12, NOW, "invite", NOW).take  # the refusals moved nothing
+    late = g.check("behavior", 10, NOW, "invite", NOW + 30.0)
+    assert not late.take and "stale" in (late.objection or "")
+    assert g.check("behavior", 12, NOW + 30.0, "invite", NOW + 30.0).take
 
 
 def test_stale_and_future_commands_are_refused_and_the_age_check_can_be_off() -> None:
@@ -33,7 +33,9 @@ def test_stale_and_future_commands_are_refused_and_the_age_check_can_be_off() ->
     future = g.check("behavior", 2, NOW + 2.5, "embrace", NOW)
     assert not stale.take and "stale" in (stale.objection or "")
     assert not future.take and "future" in (future.objection or "")
-    assert gate(max_age_s=0.0).check("behavior", 1, NOW - 3600, "embrace", NOW).take
+    off = gate(max_age_s=0.0)
+    assert off.check("behavior", 1, NOW - 3600, "embrace", NOW).take
+    assert not off.check("behavior", 1, NOW - 3600, "embrace", NOW).take, "still no duplicates"
 
 
 def test_a_sender_not_allowed_is_refused() -> None:
@@ -41,18 +43,31 @@ def test_a_sender_not_allowed_is_refused() -> None:
     assert not v.take and "may not command" in (v.objection or "")
 
 
-def test_a_restarted_sender_goes_on_above_its_old_numbers() -> None:
+def test_two_processes_sending_as_behavior_do_not_lock_each_other_out() -> None:
+    """A restarted behavior beside the old one, or an operator's `bus pub`: numbers from
+    another run are new numbers."""
     g = gate()
-    first_run = int((NOW - 60) * 1e6)
-    assert g.check("behavior", first_run + 500, NOW, "invite", NOW).take
-    assert g.check("behavior", int(NOW * 1e6), NOW, "invite", NOW).take
+    old_run, new_run = int((NOW - 60) * 1e6), int(NOW * 1e6)
+    assert g.check("behavior", new_run + 1, NOW, "invite", NOW).take
+    assert g.check("behavior", old_run + 7, NOW, "rest", NOW).take
+    assert g.check("behavior", new_run + 2, NOW, "invite", NOW).take
+
+
+def test_memory_is_bounded_and_outlives_the_freshness_window() -> None:
+    g = gate(max_age_s=2.0)
+    assert g.check("behavior", 1, NOW, "invite", NOW).take
+    assert not g.check("behavior", 1, NOW, "invite", NOW + 1.9).take  # still fresh: duplicate
+    for n in range(MEMORY + 10):
+        g.check("behavior", 100 + n, NOW + 5, "invite", NOW + 5)
+    assert len(g._seen) <= MEMORY
+    assert g.remember_s >= 2 * g.max_age_s, "a replay is stale before it is forgotten"
 
 
 def test_release_and_estop_are_always_taken_but_the_objection_is_kept() -> None:
     g = gate()
     assert g.check("behavior", 10, NOW, "invite", NOW).take
     for kind in ("release", "estop"):
-        for sender, seq, t in (("behavior", 1, NOW), ("stranger", 20, NOW), ("behavior", 30, 0.0)):
+        for sender, seq, t in (("behavior", 10, NOW), ("stranger", 20, NOW), ("behavior", 30, 0.0)):
             v = g.check(sender, seq, t, kind, NOW)
             assert v.take and v.objection, (kind, sender, seq, t)
-    assert g.last_seq == {"behavior": 10}, "an objected command moves no sequence forward"
+    assert g._seen == {("behavior", 10)}, "an objected command is not remembered as taken"

@@ -283,7 +283,7 @@ RULES = [
         "_objection",
         _never,
         (
-            G.test_duplicates_and_replays_are_refused_with_their_reason,
+            G.test_a_replay_is_refused_as_a_duplicate_while_fresh_and_as_stale_after,
             G.test_stale_and_future_commands_are_refused_and_the_age_check_can_be_off,
             G.test_a_sender_not_allowed_is_refused,
         ),
