@@ -111,13 +111,6 @@ ROUTES: tuple[Route, ...] = (
 """Every key of the robot, with its publishers and readers."""
 
 
-def route(key: str) -> Route:
-    for r in ROUTES:
-        if r.key == key:
-            return r
-    raise KeyError(f"{key!r} is not in the access declaration")
-
-
 def published_by(identity: str) -> list[str]:
     return [r.key for r in ROUTES if identity in r.publishers]
 

@@ -11,9 +11,9 @@ forgotten. They are not required to grow across processes: two processes sending
 (a restarted behavior beside a dying one, an operator's ``bus pub``) must not lock each other
 out.
 
-A release or an emergency stop is never refused here: opening the arms can only let someone
-go, and refusing it to guard against a forgery would trade a nuisance for a trap. The gate still
-says what it would have objected to, so the shell can log it.
+A release, an emergency stop or the end of a held squeeze is never refused here: each can only
+loosen the hold, and refusing one to guard against a forgery would trade a nuisance for a trap.
+The gate still says what it would have objected to, so the shell can log it.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-ALWAYS_TAKEN = frozenset({"release", "estop"})
+ALWAYS_TAKEN = frozenset({"release", "estop", "squeeze_stop"})
+"""Commands that can only loosen the hold."""
 MEMORY = 4096
 """At most this many recent (sender, seq) pairs are remembered."""
 

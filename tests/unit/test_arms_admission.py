@@ -64,9 +64,10 @@ def test_memory_is_bounded_and_outlives_the_freshness_window() -> None:
 
 
 def test_release_and_estop_are_always_taken_but_the_objection_is_kept() -> None:
+    """And the end of a held squeeze: whatever only loosens the hold."""
     g = gate()
     assert g.check("behavior", 10, NOW, "invite", NOW).take
-    for kind in ("release", "estop"):
+    for kind in ("release", "estop", "squeeze_stop"):
         for sender, seq, t in (("behavior", 10, NOW), ("stranger", 20, NOW), ("behavior", 30, 0.0)):
             v = g.check(sender, seq, t, kind, NOW)
             assert v.take and v.objection, (kind, sender, seq, t)
