@@ -4,8 +4,9 @@ One process can serve a fleet: with ``--all-robots`` it follows ``huggiebot/*/ch
 and keeps one stream per robot id, publishing under each robot's own keys.
 
 While chest samples flow and are classified, it sends each robot a Heartbeat
-(``heartbeat/perception``, at most ``HEARTBEAT_S`` apart): behavior lets go of anyone held
-within half a second of it stopping, whether the board, the sensor or perception froze.
+(``heartbeat/perception``, at most ``HEARTBEAT_S`` apart in the samples' own time): behavior
+lets go of anyone held within half a second of it stopping, whether the board, the sensor or
+perception froze.
 """
 
 from __future__ import annotations
@@ -103,11 +104,14 @@ class PerceptionShell:
             else:
                 self.publish_gesture(rs, out, arrival)
         rs.handled += 1
-        if arrival - rs.last_heartbeat >= HEARTBEAT_S:
-            rs.last_heartbeat = arrival
+        # paced and stamped in message time, like every logic timer: a replay at 5x still
+        # shows behavior a heartbeat every 0.1 s of its clock (a clock that went back, a
+        # replay looping, sends one at once)
+        if not 0.0 <= msg.t - rs.last_heartbeat < HEARTBEAT_S:
+            rs.last_heartbeat = msg.t
             beat = Heartbeat(
                 seq=self._seq(rs, "heartbeat"),
-                t=time.time(),
+                t=msg.t,
                 service="perception",
                 handled=rs.handled,
             )
