@@ -48,20 +48,48 @@ variables, then the options below. 'huggiebot config show' prints every setting.
 """
 
 
-def _bus_options(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("bus and logging (override file and environment)")
-    g.add_argument("--config", type=Path, help="TOML configuration file")
-    g.add_argument("--robot", help="robot id, the first part of every key (default huggie)")
-    g.add_argument("--mode", help="Zenoh mode: peer, client or router")
-    g.add_argument(
+_BUS_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("--config", {"type": Path, "help": "TOML configuration file"}),
+    ("--robot", {"help": "robot id, the first part of every key (default huggie)"}),
+    ("--mode", {"help": "Zenoh mode: peer, client or router"}),
+    (
         "--bus-port",
-        dest="bus_port",
-        help="loopback rendezvous port of the default endpoints (7447)",
-    )
-    g.add_argument("--connect", help="comma-separated endpoints to connect to")
-    g.add_argument("--listen", help="comma-separated endpoints to listen on")
-    g.add_argument("--log-format", dest="log_format", help="console or json")
-    g.add_argument("--log-level", dest="log_level", help="debug, info, warning or error")
+        {"dest": "bus_port", "help": "loopback rendezvous port of the default endpoints (7447)"},
+    ),
+    ("--connect", {"help": "comma-separated endpoints to connect to"}),
+    ("--listen", {"help": "comma-separated endpoints to listen on"}),
+    ("--log-format", {"dest": "log_format", "help": "console or json"}),
+    ("--log-level", {"dest": "log_level", "help": "debug, info, warning or error"}),
+)
+
+
+def _bus_options(parser: argparse.ArgumentParser) -> None:
+    """The bus and logging options, on a command and on each of its actions.
+
+    On an action (``bus list --robot X``) an option defaults to SUPPRESS, so a value given
+    before the action is kept unless the action's own overrides it. An action that defines
+    an option of the same name keeps its own.
+    """
+    _add_bus_options(parser, {})
+    for action in _actions_of(parser):
+        _add_bus_options(action, {"default": argparse.SUPPRESS})
+
+
+def _add_bus_options(parser: argparse.ArgumentParser, extra: dict[str, Any]) -> None:
+    g = parser.add_argument_group("bus and logging (override file and environment)")
+    for flag, kwargs in _BUS_OPTIONS:
+        if flag not in parser._option_string_actions:
+            g.add_argument(flag, **kwargs, **extra)
+
+
+def _actions_of(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """The parsers of a command's actions (subcommands), each once."""
+    found: dict[int, argparse.ArgumentParser] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found.setdefault(id(sub), sub)
+    return list(found.values())
 
 
 def source_from(args: argparse.Namespace) -> Source:

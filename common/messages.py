@@ -110,6 +110,13 @@ def message_types() -> dict[str, type[Message]]:
     return dict(_REGISTRY)
 
 
+def wire_encoding(cls: type[Message]) -> str:
+    """The Zenoh encoding of ``cls``'s samples: msgpack, with the kind and version as schema
+    (``application/msgpack;huggiebot.<kind>.v<version>``), so a subscriber can tell the kind
+    from ``sample.encoding`` without decoding the payload."""
+    return f"application/msgpack;huggiebot.{cls.KIND}.v{cls.VERSION}"
+
+
 def decode_any(payload: bytes, max_bytes: int | None = None) -> Message:
     """Decode a payload of any known kind; raises only DecodeError."""
     try:

@@ -56,7 +56,7 @@ from common.bus import open_session
 from common.codec import DecodeError
 from common.config import BusSettings, LogSettings, RuntimeSettings, Source, load
 from common.keys import Keys, check_service_name, service_of_alive
-from common.messages import Message, ServiceStatus, decode_any
+from common.messages import Message, ServiceStatus, decode_any, wire_encoding
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("huggiebot.runtime")
@@ -301,7 +301,7 @@ class Service:
         """Publish on a key chosen at run time (e.g. one per robot of a fleet), counted."""
         if self.session is None:
             raise RuntimeError("put() before the service started")
-        self.session.put(key, msg.encode())
+        self.session.put(key, msg.encode(), encoding=wire_encoding(type(msg)))
         self.counters.published += 1
 
     def every(self, period_s: float, fn: Callable[[], None], *, critical: bool = False) -> None:
@@ -425,7 +425,8 @@ class Service:
     def _declare(self, session: zenoh.Session) -> None:
         for pub in self._pubs:
             qos = _CRITICAL_QOS if pub.critical else {}
-            pub._pub = session.declare_publisher(pub.key, **qos)
+            encoding = wire_encoding(pub.msg_type)
+            pub._pub = session.declare_publisher(pub.key, encoding=encoding, **qos)
             self._declared.append(pub._pub)
         for index, sub in enumerate(self._subs):
             self._declared.append(session.declare_subscriber(sub.key, self._zenoh_callback(index)))

@@ -60,7 +60,7 @@ def test_bus_list_shows_live_services(procs: Procs) -> None:
     def listed() -> bool:
         lister = procs.huggiebot("bus", "list", name=f"list{time.monotonic_ns()}")
         lister.wait(timeout=15)
-        return "huggie\tticker" in lister.stdout()
+        return any(line.split()[:2] == ["huggie", "ticker"] for line in lister.lines())
 
     wait_until(listed, timeout=20, poll=0.2)
 

@@ -39,6 +39,7 @@ from common.messages import (
     ServiceStatus,
     decode_any,
     message_types,
+    wire_encoding,
 )
 from common.runtime import EXIT_FAILED, PRIORITY_INBOX, Service, ServiceSettings
 from tests.helpers.procs import wait_until
@@ -282,9 +283,12 @@ def test_max_skew_setting_comes_from_the_environment() -> None:
 
 # the runtime on a fake session ---------------------------------------------------------------
 class FakeEntity:
-    def __init__(self, key: str, qos: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, key: str, qos: dict[str, Any] | None = None, encoding: str | None = None
+    ) -> None:
         self.key = key
         self.qos = qos or {}
+        self.encoding = encoding
         self.sent: list[bytes] = []
 
     def put(self, payload: bytes) -> None:
@@ -323,8 +327,8 @@ class FakeSession:
         self.alive_callbacks: dict[str, Callable[[Any], None]] = {}
         self.publishers: dict[str, FakeEntity] = {}
 
-    def declare_publisher(self, key: str, **qos: Any) -> FakeEntity:
-        self.publishers[key] = FakeEntity(key, qos)
+    def declare_publisher(self, key: str, encoding: str | None = None, **qos: Any) -> FakeEntity:
+        self.publishers[key] = FakeEntity(key, qos, encoding)
         return self.publishers[key]
 
     def declare_subscriber(self, key: str, callback: Callable[[Any], None]) -> FakeEntity:
@@ -334,7 +338,7 @@ class FakeSession:
     def liveliness(self) -> FakeLiveliness:
         return FakeLiveliness(self)
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, encoding: str | None = None) -> None:
         pass
 
     def close(self) -> None:
@@ -725,6 +729,8 @@ def test_critical_publishers_are_declared_with_command_qos(fake: FakeSession) ->
         "reliability": zenoh.Reliability.RELIABLE,
     }
     assert fake.publishers[service.keys.chest_sample].qos == {}
+    assert fake.publishers[service.keys.arms_command].encoding == wire_encoding(ArmCommand)
+    assert fake.publishers[service.keys.chest_sample].encoding == wire_encoding(ChestSample)
 
 
 # fault injection -----------------------------------------------------------------------------
