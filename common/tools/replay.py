@@ -164,7 +164,10 @@ class Player:
             if self.settings.bus.secure and not access.may_put(identity, key.split("/")[1], key):
                 _note(f"the access table does not let {identity!r} put on {key}")
             self._publishers[key] = session.declare_publisher(
-                key, encoding=zenoh.Encoding(encoding)
+                key,
+                encoding=zenoh.Encoding(encoding),
+                congestion_control=zenoh.CongestionControl.BLOCK,  # late rather than lost
+                reliability=zenoh.Reliability.RELIABLE,
             )
         self._session = session
 
