@@ -5,8 +5,9 @@ name), and a JSON Schema per kind generated from ``common.messages`` (``common.s
 A message's log time is when the recorder received it, its publish time the message's own
 ``t``, its sequence the message's ``seq``; the payload is kept byte for byte, so a replay puts
 exactly what was on the bus. Liveliness changes are recorded too, on the token's key with the
-kind ``liveliness`` (payload ``{"alive": bool}``); a payload that does not decode is kept with
-the kind ``undecodable``, counted, and never passed off as a message.
+kind ``liveliness`` (payload ``{"alive": bool}``); a payload whose head ``[kind, version, seq, t]``
+is not a known message's is kept with the kind ``undecodable``, counted, and never passed off
+as a message.
 
 Chunks are compressed (zstd) and the writer flushes a chunk at least every ``flush_s``, so a
 recorder killed without warning leaves a file readable up to its last complete chunk
@@ -16,6 +17,7 @@ recorder killed without warning leaves a file readable up to its last complete c
 from __future__ import annotations
 
 import json
+import math
 import platform
 import struct
 from collections.abc import Callable, Iterator
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Final
 
+import msgpack
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
@@ -77,12 +80,42 @@ def liveliness_payload(alive: bool) -> bytes:
 
 
 def classify(key: str, payload: bytes, log_ns: int) -> Record:
-    """A received payload as a record: its kind, t and seq read from the message itself."""
-    try:
-        msg = decode_any(payload)
-    except DecodeError:
+    """A received payload as a record: its kind, seq and t read from the message's head.
+
+    Only the head ``[kind, version, seq, t]`` is read (a depth frame's pixels are never
+    unpacked): a recorder keeps what was on the bus, and the services that read it validate
+    every field. A payload whose head is not that of a known kind is ``undecodable``.
+    """
+    head = _head(payload)
+    if head is None:
         return Record(key, UNDECODABLE, log_ns, log_ns, 0, payload)
-    return Record(key, msg.KIND, log_ns, round(msg.t * NS), msg.seq, payload)
+    kind, seq, t = head
+    return Record(key, kind, log_ns, round(t * NS), seq, payload)
+
+
+_KINDS = frozenset(message_types())
+
+
+def _head(payload: bytes) -> tuple[str, int, float] | None:
+    unpacker = msgpack.Unpacker(raw=False, max_buffer_size=len(payload) + 1)
+    try:
+        unpacker.feed(payload)
+        if unpacker.read_array_header() < 4:
+            return None
+        kind, _version, seq, t = (unpacker.unpack() for _ in range(4))
+    except Exception:  # msgpack raises many types for garbage; all mean the same
+        return None
+    ok = (
+        isinstance(kind, str)
+        and kind in _KINDS
+        and type(seq) is int
+        and seq >= 0
+        and isinstance(t, float | int)
+        and not isinstance(t, bool)
+        and math.isfinite(t)
+        and 0 <= t < 1e11
+    )
+    return (kind, seq, float(t)) if ok else None
 
 
 @dataclass

@@ -2,10 +2,10 @@
 
 The recorder subscribes to a key expression (the robot's whole tree by default) and to the
 robot's liveliness tokens, and writes every sample as it came (``common.recording``). Zenoh's
-callbacks only queue the payload; one writer thread encodes nothing, it classifies (kind,
-``t``, ``seq``), counts sequence gaps per key and writes. SIGINT, SIGTERM and ``--duration``
-finalise the file; a recorder killed outright leaves a file readable up to its last chunk,
-and chunks are closed at least every ``--flush`` seconds.
+callbacks only queue the payload; the main thread takes the queue every ``DRAIN_S``, reads
+each message's kind, ``t`` and ``seq``, counts sequence gaps per key and writes. SIGINT,
+SIGTERM and ``--duration`` finalise the file; a recorder killed outright leaves a file
+readable up to its last chunk, and chunks are closed at least every ``--flush`` seconds.
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from common.recording import (
 from common.runtime import ServiceSettings
 
 MAX_PENDING_BYTES = 512 * 1024 * 1024  # queued and not yet written; beyond it, drop and count
+DRAIN_S = 0.02  # the writer takes what has come in batches: waking per message costs more
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -183,7 +184,6 @@ class Recorder:
         self._pending: deque[tuple[str, bytes, int, str | None]] = deque()
         self._pending_bytes = 0
         self._lock = threading.Lock()
-        self._wake = threading.Event()
         self._stop = threading.Event()
         self._writer: RecordingWriter | None = None
         self._file_started = 0.0
@@ -198,7 +198,6 @@ class Recorder:
                 return
             self._pending.append((str(sample.key_expr), payload, now, str(sample.encoding)))
             self._pending_bytes += len(payload)
-        self._wake.set()
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -206,7 +205,6 @@ class Recorder:
             self._pending.append(
                 (str(sample.key_expr), liveliness_payload(alive), time.time_ns(), LIVELINESS)
             )
-        self._wake.set()
 
     # the writer -------------------------------------------------------------------------
     def _path(self) -> Path:
@@ -278,14 +276,11 @@ class Recorder:
 
     def stop(self) -> None:
         self._stop.set()
-        self._wake.set()
 
     def _loop(self, duration_s: float) -> None:
         started = time.monotonic()
         last_flush = last_progress = started
-        while not self._stop.is_set():
-            self._wake.wait(timeout=0.1)
-            self._wake.clear()
+        while not self._stop.wait(DRAIN_S):
             self._drain()
             now = time.monotonic()
             if now - last_flush >= self.flush_s:
