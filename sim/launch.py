@@ -7,6 +7,11 @@ hug and leave (``sim/world.py``). The real services run unchanged against it as 
 processes: sensor, perception, vision, behavior, arms. The launcher supervises them
 (restarting one that dies, as compose would), prints a summary line every few seconds, and
 stops everything cleanly on Ctrl-C or after ``--duration``.
+
+On sim/truth the world says what really happens: who is there (label ``visitor``) and what
+the visitor's hands do (label ``touch``: each change stamped with its moment on the chest
+samples' clock, and again every second). ``--record FILE`` runs ``huggiebot record -o FILE``
+as the first child and stops it last, so the file holds the whole run, finished.
 """
 
 from __future__ import annotations
@@ -46,11 +51,14 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
 from sim.chestboard import FakeChestBoard
-from sim.world import Pace, Story
+from sim.world import Pace, Story, TouchTruth
 
 log = logging.getLogger("huggiebot.sim")
 
 CAMERA_HZ = 15.0
+TOUCH_CHECK_S = 0.05  # how often the touch truth is checked for a change (publishing latency)
+TOUCH_REFRESH_S = 1.0  # the current touch truth again, for a listener who joined late
+RECORDER_STOP_S = 30.0  # time for the recorder to write what it holds and finish the file
 RESTING_PA = 100_800.0  # the untouched chamber: room pressure plus its inflation
 
 
@@ -85,6 +93,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the secure bus: a router with mutual TLS and the access table (huggiebot config "
         "acl), development certificates made in the run's folder, every service its client",
     )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        metavar="FILE",
+        help="record the whole bus to FILE.mcap ('huggiebot record -o FILE'), started first and "
+        "stopped last so the file is complete; 'huggiebot export FILE OUT/' makes it a corpus",
+    )
 
 
 @dataclass
@@ -96,6 +111,8 @@ class Child:
     popen: subprocess.Popen[bytes] | None = None
     restarts: int = 0
     next_start: float = 0.0
+    restart: bool = True  # False: a child that exits stays down (the recorder: one file)
+    stop_timeout_s: float = 4.0  # after SIGTERM, before SIGKILL
 
     def start(self) -> None:
         with open(self.log_path, "ab") as out:
@@ -108,7 +125,7 @@ class Child:
         if self.popen is not None and self.popen.poll() is None:
             self.popen.send_signal(signal.SIGTERM)
             try:
-                self.popen.wait(timeout=4)
+                self.popen.wait(timeout=self.stop_timeout_s)
             except subprocess.TimeoutExpired:
                 self.popen.kill()
                 self.popen.wait(timeout=3)
@@ -189,6 +206,8 @@ class World:
         )
         self._shown: tuple[int, int] = (-1, -1)
         self._logged = 0
+        self._touch_sent = -float("inf")  # monotonic time of the last touch truth
+        self._touch_since = time.time()  # Unix time of the current touch state's change
         keys = service.keys
         self.frames = service.publisher(keys.camera_depth, DepthFrame)
         self.person = service.publisher(keys.sim_person, SimPerson)
@@ -197,10 +216,16 @@ class World:
         service.subscribe(keys.arms_event, ArmEvent, self.on_arm_event)
         service.subscribe(keys.sim_truth, SimTruth, self.on_truth)
         service.every(0.1, self.tick)
+        service.every(TOUCH_CHECK_S, self.publish_touch)
         service.thread(self.film, name="camera")
 
     def now(self) -> float:
         return time.monotonic() - self.started
+
+    def unix(self, story_t: float) -> float:
+        """A story time as Unix time: the mapping the sensor makes of the board's clock (both
+        count from the same monotonic clock), so it lines up with the chest samples' t."""
+        return time.time() + story_t - self.now()
 
     def _touch(self) -> Iterator[tuple[float, int]]:
         rng = np.random.default_rng(self.story.seed)
@@ -262,6 +287,29 @@ class World:
         self.truth.put(
             SimTruth(seq=self.truth.next_seq(), t=time.time(), label="visitor", fields=visitor)
         )
+
+    def publish_touch(self) -> None:
+        """What the visitor's hands do: each change stamped with its moment, and the current
+        state again every TOUCH_REFRESH_S (t = now, ``since`` = the change)."""
+        with self.lock:
+            changes = self.story.touch_changes(self.now())
+            current = self.story.touch_now
+        for change in changes:
+            self._touch_since = self.unix(change.at)
+            self._put_touch(change, self._touch_since)
+        if not changes and time.monotonic() - self._touch_sent >= TOUCH_REFRESH_S:
+            self._put_touch(current, time.time())
+
+    def _put_touch(self, touch: TouchTruth, t: float) -> None:
+        fields: dict[str, Scalar] = {
+            "action": touch.action,
+            "contact": touch.contact,
+            "visitor": touch.visitor,
+            "hug": touch.hug,
+            "since": self._touch_since,
+        }
+        self.truth.put(SimTruth(seq=self.truth.next_seq(), t=t, label="touch", fields=fields))
+        self._touch_sent = time.monotonic()
 
     def _visitor_truth(self) -> dict[str, Scalar]:
         """Who is there and, once hugging, when they want out (Unix time), for tests."""
@@ -330,12 +378,28 @@ def run(args: argparse.Namespace, source: Source) -> int:
     if settings.bus.secure:
         wanted.insert(0, ("router", ["router"]))
     children = [Child(name, [*cli, *argv], env, workdir / f"{name}.log") for name, argv in wanted]
+    recording = _mcap_name(args.record) if args.record else None
+    if recording is not None:  # after the router, before everything else: stopped last
+        recorder = Child(
+            "record",
+            [*cli, "record", "-o", str(recording)],
+            env,
+            workdir / "record.log",
+            restart=False,
+            stop_timeout_s=RECORDER_STOP_S,
+        )
+        children.insert(1 if settings.bus.secure else 0, recorder)
     started = time.monotonic()
 
     def supervise() -> None:
         now = time.monotonic()
         for child in children:
             code = child.popen.poll() if child.popen else None
+            if code is not None and not child.restart:
+                if child.restarts == 0:  # said once; it stays down
+                    child.restarts = 1
+                    log.error("%s exited with code %s (log: %s)", child.name, code, child.log_path)
+                continue
             if code is not None and child.next_start == 0.0:
                 child.restarts += 1
                 child.next_start = now + min(5.0, 0.5 * 2**child.restarts)
@@ -350,6 +414,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
 
     if settings.bus.secure:  # the launcher is a client: its router comes first
         children[0].start()
+    if recording is not None:  # and the recorder, to hear everything from the start
+        children[1 if settings.bus.secure else 0].start()
 
     def start_world() -> None:
         world.board.start()
@@ -381,6 +447,26 @@ def run(args: argparse.Namespace, source: Source) -> int:
             story.hugs,
             workdir,
         )
+        if recording is not None:
+            _report_recording(recording)
+
+
+def _mcap_name(path: Path) -> Path:
+    """Where ``huggiebot record -o`` writes: the name with .mcap added if missing."""
+    path = path.resolve()
+    return path if path.suffix == ".mcap" else path.with_name(path.name + ".mcap")
+
+
+def _report_recording(path: Path) -> None:
+    if path.exists():
+        log.info(
+            "recording: %s (%.1f MB); 'huggiebot export %s OUT/' makes it a corpus",
+            path,
+            path.stat().st_size / 1e6,
+            path,
+        )
+    else:
+        log.error("no recording at %s: see the recorder's log", path)
 
 
 def _bus_env(settings: ServiceSettings) -> dict[str, str]:

@@ -16,6 +16,10 @@ paper's second way out, which the arms must answer with a torque release.
 ``Pace.quick()`` keeps the story but shortens its waits (faster walking, short gaps, hugs
 without gestures of the visitor's own: the robot still answers their holds) for tests and
 demos; the robot's side is unchanged.
+
+What the visitor's hands really do is told as ``TouchTruth`` changes (``touch_changes``):
+planned when the arms close, from the hug's script, on the 45 Hz grid on which
+``touch_sample`` plays it, so a change's time is the moment the chest feels its first sample.
 """
 
 from __future__ import annotations
@@ -39,6 +43,29 @@ BETWEEN_VISITORS_S = (4.0, 10.0)
 LEAN_BACK_SHARE = 0.35
 LEAN_RAMP_N_PER_S = 200.0
 LEAN_MAX_N = 400.0
+TOUCH_HZ = 45.0  # the rate at which touch_sample plays a hug's samples
+
+
+@dataclass(frozen=True)
+class TouchTruth:
+    """From ``at`` (story time) on, the visitor's hands do ``action`` (a script action: idle,
+    hold, rub, pat, squeeze, squeeze-rub, squeeze-pat, shift, regrip), in hug ``hug`` of
+    visitor ``visitor`` (0 before the first hug)."""
+
+    at: float
+    action: str
+    contact: bool
+    visitor: int
+    hug: int
+
+    def same_as(self, other: TouchTruth) -> bool:
+        """The same state, whenever it began."""
+        return (self.action, self.contact, self.visitor, self.hug) == (
+            other.action,
+            other.contact,
+            other.visitor,
+            other.hug,
+        )
 
 
 @dataclass(frozen=True)
@@ -104,6 +131,10 @@ class Story:
     visitor held by arms that say they let go but still press on them cannot walk away."""
     let_go: str | None = None
     """The arms said they opened; the visitor leaves as soon as they no longer touch them."""
+    touch_now: TouchTruth = field(default_factory=lambda: TouchTruth(0.0, "idle", False, 0, 0))
+    """The last touch change handed out by ``touch_changes``."""
+    touch_plan: list[TouchTruth] = field(default_factory=list)
+    """Touch changes still to come, in time order."""
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.seed, 7])
@@ -132,10 +163,11 @@ class Story:
             g.hug_started = t
             on = np.flatnonzero(g.hug.contact)
             if len(on):
-                g.hands_off_at = t + (int(on[-1]) + 1) / 45.0  # as touch_sample plays it
+                g.hands_off_at = t + (int(on[-1]) + 1) / TOUCH_HZ  # as touch_sample plays it
             if g.leans_back:
                 g.lean_at = t + 0.6 * float(g.hug.t[-1])
             self.hugs += 1
+            self._plan_touch(t, g)
             self._to(t, Stage.HUGGING, "the arms closed")
         elif kind in ("released", "at_rest") and self.stage is Stage.HUGGING:
             self.let_go = (
@@ -187,12 +219,22 @@ class Story:
             return 0.0  # once the arms give, they stop pushing and step back
         return min(LEAN_MAX_N, LEAN_RAMP_N_PER_S * (t - g.lean_at))
 
+    def touch_changes(self, t: float) -> list[TouchTruth]:
+        """The changes of what the hands do up to ``t`` not handed out yet, in order."""
+        out: list[TouchTruth] = []
+        while self.touch_plan and self.touch_plan[0].at <= t:
+            change = self.touch_plan.pop(0)
+            if not change.same_as(self.touch_now):
+                self.touch_now = change
+                out.append(change)
+        return out
+
     def touch_sample(self, t: float) -> tuple[float, int] | None:
         """The hug's (pressure rise, mic) at ``t``; None for an untouched chamber."""
         g = self.guest
         if self.stage is not Stage.HUGGING or g is None or g.hug is None:
             return None
-        i = int((t - g.hug_started) * 45.0)
+        i = int((t - g.hug_started) * TOUCH_HZ)
         if i >= len(g.hug.t):
             return None
         rise = float(g.hug.pressure_pa[i] - g.hug.pressure_pa[0])
@@ -215,7 +257,37 @@ class Story:
             t, Stage.ARRIVING, f"visitor {self.visitors}, {height:.2f} m tall, walks in{style}"
         )
 
+    def _plan_touch(self, t: float, g: Guest) -> None:
+        """The hug's segments as changes, each at the first sample that plays it (the touch
+        model's own grid, so the sample-to-segment rule is exactly the model's)."""
+        assert g.hug is not None
+        grid = np.arange(len(g.hug.t)) * (1.0 / TOUCH_HZ)
+        for seg in g.hug.segments:
+            first = int(np.searchsorted(grid, seg.start_s, side="left"))
+            action = seg.action
+            self._plan(
+                TouchTruth(
+                    t + first / TOUCH_HZ, action.value, action.has_contact, g.number, self.hugs
+                )
+            )
+        end = t + len(g.hug.t) / TOUCH_HZ  # touch_sample plays nothing from here
+        self._plan(TouchTruth(end, "idle", False, g.number, self.hugs))
+
+    def _plan(self, change: TouchTruth) -> None:
+        while self.touch_plan and self.touch_plan[-1].at >= change.at:
+            self.touch_plan.pop()  # shorter than a sample: never played
+        self.touch_plan.append(change)
+
+    def _cut_touch(self, t: float) -> None:
+        """The hug ends at ``t`` (the visitor leaves): the hands are off from then on."""
+        self.touch_plan = [c for c in self.touch_plan if c.at < t]
+        last = self.touch_plan[-1] if self.touch_plan else self.touch_now
+        if last.action != "idle":
+            self.touch_plan.append(TouchTruth(t, "idle", False, last.visitor, last.hug))
+
     def _leave(self, t: float, why: str) -> None:
+        if self.stage is Stage.HUGGING:
+            self._cut_touch(t)
         self.let_go = None
         if self.guest is not None:
             self.guest.visitor.leave(t + 0.5, speed_mps=self.pace.walk_mps)

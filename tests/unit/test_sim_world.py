@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from sim.world import AT_ROBOT_M, LEAN_MAX_N, Stage, Story
+from sim.touch.labels import Action, Label
+from sim.world import AT_ROBOT_M, LEAN_MAX_N, TOUCH_HZ, Stage, Story
 
 
 def run_until(story: Story, stage: Stage, t: float, limit: float, step: float = 0.1) -> float:
@@ -60,3 +61,54 @@ def test_a_leaner_pushes_back_harder_and_harder_until_released() -> None:
     story.arm_event(g.lean_at + 1, "released", "torque")
     assert "torque" in story.log[-1]
     assert story.lean_n(g.lean_at + 2) == 0.0
+
+
+def hugging(seed: int) -> tuple[Story, float]:
+    """A story whose first visitor has just been embraced (at the returned time)."""
+    story = Story(seed=seed)
+    t = run_until(story, Stage.ARRIVING, 0.0, 10.0)
+    story.heard(t, "Can I have a hug, please?")
+    t = run_until(story, Stage.AT_ROBOT, t, 40.0)
+    story.arm_event(t, "closed")
+    return story, t
+
+
+def test_the_touch_truth_names_what_every_played_sample_really_is() -> None:
+    """Followed at twice the board rate, the truth's action and contact are those of the
+    sample the chest plays at that moment, for every sample; each change falls on a sample."""
+    story, start = hugging(seed=3)
+    g = story.guest
+    assert g is not None and g.hug is not None
+    assert story.touch_changes(start - 1.0) == []  # before the arms closed: nothing new
+    changes = []
+    for k in range(int((len(g.hug.t) / TOUCH_HZ + 1.0) * 90)):
+        now = start + k / 90 + 0.003
+        changes += story.touch_changes(now)
+        truth = story.touch_now
+        i = int((now - g.hug_started) * TOUCH_HZ)
+        if i < len(g.hug.t):
+            assert Action(truth.action).label == Label(int(g.hug.label[i])), (k, truth)
+            assert truth.contact == bool(g.hug.contact[i]), (k, truth)
+        else:
+            assert truth.action == "idle" and not truth.contact
+        assert (truth.visitor, truth.hug) == (1, 1)
+    times = [c.at for c in changes]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert all(
+        abs((c.at - start) * TOUCH_HZ - round((c.at - start) * TOUCH_HZ)) < 1e-6 for c in changes
+    )
+    actions = {c.action for c in changes}
+    assert {"hold", "idle"} <= actions and actions & {"rub", "pat", "squeeze"}, actions
+    assert changes[-1].action == "idle"
+
+
+def test_the_touch_truth_ends_when_the_visitor_leaves_mid_hug() -> None:
+    story, start = hugging(seed=3)
+    story.touch_changes(start + 5.0)
+    assert story.touch_now.contact
+    story.arm_event(start + 5.5, "released", "command")  # they leave at once
+    assert story.stage is Stage.LEAVING
+    changes = story.touch_changes(start + 60.0)
+    assert [(c.at, c.action, c.contact) for c in changes][-1:] == [(start + 5.5, "idle", False)]
+    assert all(c.at <= start + 5.5 for c in changes)
+    assert story.touch_sample(start + 6.0) is None  # and the chest agrees: nothing played
