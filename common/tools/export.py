@@ -257,11 +257,16 @@ def _write(out: Path, result: Plan, inputs: Inputs, origin: dict[str, Any]) -> N
     (out / "manifest.json").write_text(json.dumps(doc, indent=1) + "\n")
 
 
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}{'' if n == 1 else 's'}"
+
+
 def _report(out: Path, result: Plan, inputs: Inputs, path: Path, start_s: float) -> None:
     s = summary(result, inputs.samples)
     print(
-        f"{out}: {s['hugs']} hugs of {s['users']} user(s), {s['samples']} of the recording's "
-        f"{s['recording_samples']} chest samples; contact from {result.contact_source}"
+        f"{out}: {_count(s['hugs'], 'hug')} of {_count(s['users'], 'user')}, {s['samples']} of "
+        f"the recording's {s['recording_samples']} chest samples; contact from "
+        f"{result.contact_source}"
     )
     if result.annotation_source == "none":
         print(

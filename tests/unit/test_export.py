@@ -189,7 +189,7 @@ def test_a_sim_recording_exports_per_visitor_with_the_truths_gestures(
     assert code == 0, err
     recs = read_recordings(tmp_path / "out")
     assert [r.user_id for r in recs.recordings] == ["V01", "V02"]
-    assert "2 hugs of 2 user(s)" in out and "contact from perception" in out
+    assert "2 hugs of 2 users" in out and "contact from perception" in out
     assert "gestures from the simulator's truth" in out
     events = [e for e in session.contact_events() if e.baseline_pa is None]
     for n, (rec, hug) in enumerate(zip(recs.recordings, session.hugs, strict=True)):
