@@ -16,19 +16,15 @@ Joint positions are Kinova's joint angles in radians, so a qpos read is what the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from sim.arms import jaco
+from common import jaco
+from common.jaco import MOUNTS, SHOULDER_Z_M
 from sim.arms.torso import Torso
 
 ARMS = ("left", "right")
-SHOULDER_Z_M = 1.30
-"""Height of the arms' base axes (HuggieBot is adult-sized; its camera is at 1.73 m)."""
-BASE_Y_M = 0.04
-"""Each base's mounting plate sits this far to the side of the robot's centre plane."""
 CHEST_FRONT_X_M = 0.10
 """Front face of the robot's inflated chest (the HuggieChest) ahead of the shoulder axes."""
 TIMESTEP_S = 0.002
@@ -58,22 +54,6 @@ TORSO_SWAY_STIFFNESS = 300.0
 """N/m: how strongly the person stands at their place front-to-back (leaning is a force)."""
 TORSO_SWAY_DAMPING = 150.0
 
-
-@dataclass(frozen=True)
-class Mount:
-    """Where one arm's base sits and how it is turned (columns: the base's x, y, z axes)."""
-
-    position: tuple[float, float, float]
-    axes: tuple[tuple[float, float, float], ...]
-
-    def quat(self) -> np.ndarray:
-        return _quat_from_matrix(np.array(self.axes, dtype=float).T)
-
-
-MOUNTS = {
-    "left": Mount((0.0, BASE_Y_M, SHOULDER_Z_M), ((1, 0, 0), (0, 0, -1), (0, 1, 0))),
-    "right": Mount((0.0, -BASE_Y_M, SHOULDER_Z_M), ((-1, 0, 0), (0, 0, -1), (0, -1, 0))),
-}
 
 ARM_CONTYPE, ARM_CONAFFINITY = 1, 2
 BODY_CONTYPE, BODY_CONAFFINITY = 2, 1 | 4
@@ -140,7 +120,8 @@ def _link_geoms(arm: str, i: int, row: jaco.DHRow) -> list[str]:
 
 def _arm_xml(arm: str) -> str:
     mount = MOUNTS[arm]
-    parts = [f'<body name="{arm}_base" pos="{_f(mount.position)}" quat="{_f(mount.quat())}">']
+    base_quat = _quat_from_matrix(mount.rotation())
+    parts = [f'<body name="{arm}_base" pos="{_f(mount.position)}" quat="{_f(base_quat)}">']
     closes = ["</body>"]
     pos = np.zeros(3)
     quat = np.array([1.0, 0.0, 0.0, 0.0])

@@ -16,7 +16,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from sim.arms import jaco
+from common import jaco
 from sim.arms.model import (
     ARMS,
     SERVO_GAIN,
