@@ -9,9 +9,9 @@ kind ``liveliness`` (payload ``{"alive": bool}``); a payload whose head ``[kind,
 is not a known message's is kept with the kind ``undecodable``, counted, and never passed off
 as a message.
 
-Chunks are compressed (zstd) and the writer flushes a chunk at least every ``flush_s``, so a
-recorder killed without warning leaves a file readable up to its last complete chunk
-(``read_records`` falls back to a linear scan when the summary at the end is missing).
+Chunks are compressed (lz4 by default, zstd on request) and the recorder closes a chunk at
+least every second, so a recorder killed without warning leaves a file readable up to its last
+complete chunk (``read_records`` falls back to a linear scan when the summary is missing).
 """
 
 from __future__ import annotations
@@ -184,7 +184,7 @@ class RecordingWriter:
         metadata: dict[str, str],
         *,
         chunk_size: int = 256 * 1024,
-        compression: str = "zstd",
+        compression: str = "lz4",
     ) -> None:
         self.path = path
         self._out: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())

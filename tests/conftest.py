@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -48,3 +49,44 @@ def gesture_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def procs(tmp_path: Path, bus_env: dict[str, str]) -> Iterator[Procs]:
     with processes(tmp_path, bus_env) as p:
         yield p
+
+
+@dataclass(frozen=True)
+class SimulatedHug:
+    """One ``huggiebot sim --secure --record`` run, shared by the tests that need a real hug:
+    its exit code, output, the model it trained, and its recording of the whole bus."""
+
+    code: int
+    stdout: str
+    stderr: str
+    model: Path
+    recording: Path
+    seed: int
+
+
+@pytest.fixture(scope="session")
+def simulated_hug(tmp_path_factory: pytest.TempPathFactory) -> SimulatedHug:
+    """The model is missing, so the sim trains its own first; behavior draws with a known
+    seed, so a replay of the recording can be held to the recorded decisions. The ordinary
+    world: the visitor's own rubs, pats and squeezes, and the robot's answers to them."""
+    workdir = tmp_path_factory.mktemp("simulated-hug")
+    model = workdir / "gesture.onnx"
+    recording = workdir / "hug.mcap"
+    seed = 7
+    env = {**loopback_env(free_port()), "HUGGIEBOT_BEHAVIOR_SEED": str(seed)}
+    with processes(workdir, env) as procs:
+        sim = procs.huggiebot(
+            "sim",
+            "--secure",
+            "--duration",
+            "40",
+            "--summary-every",
+            "1",
+            "--model",
+            str(model),
+            "--record",
+            str(recording),
+            name="sim",
+        )
+        code = sim.wait(timeout=180)
+        return SimulatedHug(code, sim.stdout(), sim.stderr(), model, recording, seed)

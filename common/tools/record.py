@@ -1,9 +1,10 @@
 """``huggiebot record``: the bus to MCAP files (like ``ros2 bag record``); ``record info FILE``.
 
 The recorder subscribes to a key expression (the robot's whole tree by default) and to the
-robot's liveliness tokens, and writes every sample as it came (``common.recording``). Zenoh's
-callbacks only queue the payload; the main thread takes the queue every ``DRAIN_S``, reads
-each message's kind, ``t`` and ``seq``, counts sequence gaps per key and writes. SIGINT,
+robot's liveliness tokens, and writes every sample as it came (``common.recording``). Zenoh
+holds the samples in a ring (no Python on its thread); a reader thread takes and stamps them;
+the main thread takes the reader's queue every ``DRAIN_S``, reads each message's kind, ``t``
+and ``seq``, counts sequence gaps per key and writes. SIGINT,
 SIGTERM and ``--duration`` finalise the file; a recorder killed outright leaves a file
 readable up to its last chunk, and chunks are closed at least every ``--flush`` seconds.
 """
@@ -18,6 +19,7 @@ import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -42,6 +44,9 @@ from common.runtime import ServiceSettings
 
 MAX_PENDING_BYTES = 512 * 1024 * 1024  # queued and not yet written; beyond it, drop and count
 DRAIN_S = 0.02  # the writer takes what has come in batches: waking per message costs more
+RING_SAMPLES = 20_000  # what Zenoh holds for the reader thread (a few seconds of the robot)
+POLL_S = 0.0005  # the reader's nap when the ring is empty: its stamps are this exact
+SWITCH_S = 0.001  # the GIL passes this often, so the reader never waits long for the writer
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -78,6 +83,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--chunk-kb", type=int, default=256, help="chunk size before compression, in KiB"
+    )
+    parser.add_argument(
+        "--compression",
+        choices=("lz4", "zstd", "none"),
+        default="lz4",
+        help="chunk compression: lz4 (default: a third of zstd's CPU beside a live robot), "
+        "zstd (files about 40%% smaller), none",
     )
     parser.add_argument(
         "--no-liveliness", action="store_true", help="do not record liveliness changes"
@@ -117,6 +129,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         split_s=args.split_duration,
         flush_s=args.flush,
         chunk_size=args.chunk_kb * 1024,
+        compression=args.compression,
         liveliness=not args.no_liveliness,
         progress=not args.quiet,
     )
@@ -167,6 +180,7 @@ class Recorder:
         split_s: float = 0.0,
         flush_s: float = 1.0,
         chunk_size: int = 256 * 1024,
+        compression: str = "lz4",
         liveliness: bool = True,
         progress: bool = True,
     ) -> None:
@@ -178,6 +192,7 @@ class Recorder:
         self.split_s = split_s
         self.flush_s = flush_s
         self.chunk_size = chunk_size
+        self.compression = compression
         self.liveliness = liveliness
         self.progress = progress
         self.tally = Tally()
@@ -188,16 +203,28 @@ class Recorder:
         self._writer: RecordingWriter | None = None
         self._file_started = 0.0
 
-    # Zenoh's threads --------------------------------------------------------------------
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        now = time.time_ns()
-        payload = sample.payload.to_bytes()
-        with self._lock:
-            if self._pending_bytes + len(payload) > MAX_PENDING_BYTES:
-                self.tally.dropped += 1
-                return
-            self._pending.append((str(sample.key_expr), payload, now, str(sample.encoding)))
-            self._pending_bytes += len(payload)
+    # taking samples in -----------------------------------------------------------------
+    def _pull(self, subscriber: Any) -> None:
+        """The reader thread: takes samples from Zenoh's ring as they come and stamps them.
+
+        Zenoh's own thread only pushes into the ring (in Rust, never waiting for Python), so
+        a recorder busy writing can never hold up the router or a publisher: a slow listener
+        there would delay everyone's traffic, the arms' feedback included. The ring's
+        overflow (the oldest dropped) shows as missing sequence numbers.
+        """
+        while not self._stop.is_set():
+            sample = subscriber.try_recv()
+            if sample is None:
+                time.sleep(POLL_S)
+                continue
+            now = time.time_ns()
+            payload = sample.payload.to_bytes()
+            with self._lock:
+                if self._pending_bytes + len(payload) > MAX_PENDING_BYTES:
+                    self.tally.dropped += 1
+                    continue
+                self._pending.append((str(sample.key_expr), payload, now, str(sample.encoding)))
+                self._pending_bytes += len(payload)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -222,6 +249,7 @@ class Recorder:
             path,
             run_metadata(self.keys.robot, config, self.keyexpr),
             chunk_size=self.chunk_size,
+            compression=self.compression,
         )
         self.tally.files.append(path)
         self._file_started = time.monotonic()
@@ -253,11 +281,18 @@ class Recorder:
     def run(self, duration_s: float = 0.0) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: self.stop())
+        sys.setswitchinterval(SWITCH_S)
         session = open_session(self.settings.bus, self._stop)
-        declared = []
+        declared: list[Any] = []
+        reader: threading.Thread | None = None
         try:
             self._writer = self._open()
-            declared.append(session.declare_subscriber(self.keyexpr, self._on_sample))
+            subscriber = session.declare_subscriber(
+                self.keyexpr, zenoh.handlers.RingChannel(RING_SAMPLES)
+            )
+            declared.append(subscriber)
+            reader = threading.Thread(target=self._pull, args=(subscriber,), daemon=True)
+            reader.start()
             if self.liveliness:
                 declared.append(
                     session.liveliness().declare_subscriber(
@@ -267,6 +302,9 @@ class Recorder:
             print(f"recording {self.keyexpr} to {self._writer.path}", file=sys.stderr, flush=True)
             self._loop(duration_s)
         finally:
+            self._stop.set()
+            if reader is not None:
+                reader.join(timeout=2.0)
             for entity in declared:
                 entity.undeclare()
             session.close()

@@ -314,19 +314,23 @@ class BehaviorShell:
     def on_status(self, m: msg.ServiceStatus, _key: str) -> None:
         """Every service's 1 Hz status, sent by the worker that also handles its messages:
         silence while holding someone means that worker may be stuck. Our own is skipped (it
-        would only prove that our status timer runs, and would drag the clock onto the wall
-        clock during a replay)."""
+        would only prove that our status timer runs)."""
         if m.service == self.service.name:
             return
-        t = self._observe(m)
         if m.service in self.prepared.core.hold_needs:
-            self.feed(core.StatusSeen(t, m.service))
+            self.feed(core.StatusSeen(self._arrival(), m.service))
 
     def on_heartbeat(self, m: msg.Heartbeat, key: str) -> None:
         """Perception's proof that chest samples are being classified right now."""
-        t = self._observe(m)
         if m.service in self.prepared.core.hold_needs and key.endswith(f"/{m.service}"):
-            self.feed(core.HeartbeatSeen(t, m.service))
+            self.feed(core.HeartbeatSeen(self._arrival(), m.service))
+
+    def _arrival(self) -> float:
+        """When a sign of life arrived, on the behavior's clock. A status or heartbeat says
+        "this worker runs now", so it counts when it comes, not by its stamp: a live service
+        beside a replay (its stamps on the wall clock, the replay's ahead or behind) is then
+        judged by what it does, and its stamps never move the clock."""
+        return self.clock.now(self.mono())
 
     def on_alive(self, service: str, alive: bool) -> None:
         change = self.readiness.update(service, alive)

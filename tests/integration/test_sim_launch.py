@@ -7,42 +7,31 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers.procs import Procs
+from tests.conftest import SimulatedHug
 
 pytestmark = pytest.mark.integration
 
 
 def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
-    procs: Procs, tmp_path: Path
+    simulated_hug: SimulatedHug,
 ) -> None:
     """The model is trained first; then every service is a client of a router with mutual TLS
     and the access table, so if the table lacked a key some service needs, no hug would happen.
     (The open default bus runs the whole robot in the fault-injection suite.)"""
-    model = tmp_path / "gesture.onnx"  # missing: the sim trains its own first
-    sim = procs.huggiebot(
-        "sim",
-        "--secure",
-        "--duration",
-        "35",
-        "--summary-every",
-        "1",
-        "--model",
-        str(model),
-        name="sim",
-    )
-    assert sim.wait(timeout=150) == 0, sim.stderr()[-3000:]
-    err = sim.stderr()
-    assert model.exists()
+    sim = simulated_hug
+    assert sim.code == 0, sim.stderr[-3000:]
+    err = sim.stderr
+    assert sim.model.exists() and sim.recording.exists()
     assert "world:" in err and "hugging: the arms closed" in err, err[-3000:]
     done = re.search(r"simulation stopped after (\d+) visitor\(s\) and (\d+) hug\(s\)", err)
     assert done and int(done.group(2)) >= 1, err[-3000:]
-    rates = [float(m.group(1)) for m in re.finditer(r"chest ([\d.]+) Hz", sim.stdout())]
-    assert rates and 40 <= sorted(rates)[len(rates) // 2] <= 50, sim.stdout()[-2000:]
-    assert "robot: closing" in sim.stdout() or "robot: embraced" in sim.stdout()
+    rates = [float(m.group(1)) for m in re.finditer(r"chest ([\d.]+) Hz", sim.stdout)]
+    assert rates and 40 <= sorted(rates)[len(rates) // 2] <= 50, sim.stdout[-2000:]
+    assert "robot: closing" in sim.stdout or "robot: embraced" in sim.stdout
     assert "Traceback" not in err
     assert "secure bus: mutual TLS" in err
     everyone = "up: arms,arms-sim,behavior,perception,router,sensor,sim,vision"
-    assert everyone in sim.stdout(), sim.stdout()[-2000:]
+    assert everyone in sim.stdout, sim.stdout[-2000:]
     logs = re.search(r"logs kept in (\S+)", err)
     assert logs, err[-2000:]
     for log in Path(logs.group(1)).glob("*.log"):

@@ -1,0 +1,145 @@
+"""Record and replay through the bus, on the recording of a real simulated hug.
+
+The hug is ``huggiebot sim --secure --record`` (the ``simulated_hug`` fixture, shared with
+test_sim_launch). A replay puts the recorded bytes again: recorded once more, they come back
+the same, in the same order; a recorder killed outright leaves a file readable up to its last
+chunk; and live perception and behavior fed with the recorded sensor, vision and arms make
+the recorded decisions, at 1x and at 5x.
+"""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from common.messages import BehaviorDecision
+from common.recording import LIVELINESS, NS, Record, read_info, read_records
+from tests.conftest import SimulatedHug
+from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
+
+pytestmark = pytest.mark.integration
+
+WINDOW = (12.0, 20.0)  # seconds of the recording replayed for the round trip
+DECISION_KEY = "huggiebot/huggie/behavior/decision"
+
+
+def _records(path: Path, keep: Any = None) -> list[Record]:
+    return list(read_records(path, keep=keep, note=lambda _m: None))
+
+
+def _decisions(path: Path) -> list[tuple[Any, ...]]:
+    out = []
+    for r in _records(path, keep=lambda k: k == DECISION_KEY):
+        m = r.message()
+        assert isinstance(m, BehaviorDecision)
+        out.append((m.index, m.trigger, m.mode, m.probabilities, m.draw, m.chosen, m.excluded))
+    return out
+
+
+def _recorder(procs: Procs, out: Path, *what: str, name: str = "record") -> Any:
+    rec = procs.huggiebot("record", *what, "-o", str(out), "--quiet", name=name)
+    rec.wait_for_output(r"recording huggiebot/", timeout=20)
+    return rec
+
+
+def test_the_recording_holds_the_whole_hug_and_lost_nothing(simulated_hug: SimulatedHug) -> None:
+    assert simulated_hug.code == 0, simulated_hug.stderr[-3000:]
+    info = read_info(simulated_hug.recording)
+    assert info.complete and info.duration_s > 30
+    kinds = {c.kind for c in info.channels}
+    assert {"chest_sample", "depth_frame", "arm_state", "behavior_decision", LIVELINESS} <= kinds
+    end = info.metadata["huggiebot.summary"]
+    assert end["dropped_by_recorder"] == "0" and end["undecodable"] == "0", end
+    missing = dict(kv.split("=") for kv in end["missing_per_key"].split(";") if kv)
+    # The world's first puts race the router's news of the recorder's subscription; nothing
+    # the robot's services publish may be missing.
+    world = {"huggiebot/huggie/sim/person", "huggiebot/huggie/sim/truth"}
+    assert set(missing) <= world and all(int(n) <= 3 for n in missing.values()), end
+    assert info.metadata["huggiebot.recording"]["robot"] == "huggie"
+    assert len(_decisions(simulated_hug.recording)) >= 3
+
+
+def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_readable_file(
+    simulated_hug: SimulatedHug, tmp_path: Path
+) -> None:
+    start, end = WINDOW
+    with processes(tmp_path, loopback_env(free_port())) as procs:
+        again = _recorder(procs, tmp_path / "again.mcap")
+        killed = _recorder(procs, tmp_path / "killed.mcap", "--flush", "0.5", name="killed")
+        replay = procs.huggiebot(
+            "replay",
+            str(simulated_hug.recording),
+            "--keep-time",
+            "--start",
+            str(start),
+            "--end",
+            str(end),
+            "--speed",
+            "2",
+            "--quiet",
+            name="replay",
+        )
+        wait_until(lambda: (tmp_path / "killed.mcap").stat().st_size > 2_000_000, timeout=30)
+        killed.signal(signal.SIGKILL)
+        assert replay.wait(timeout=60) == 0, replay.stderr()[-2000:]
+        again.signal(signal.SIGINT)
+        assert again.wait(timeout=30) == 0, again.stderr()[-2000:]
+
+    first = simulated_hug.recording
+    t0 = _records(first)[0].log_ns
+    window = [
+        r for r in _records(first) if start <= (r.log_ns - t0) / NS <= end and r.kind != LIVELINESS
+    ]
+    replayed = [r for r in _records(tmp_path / "again.mcap") if r.kind != LIVELINESS]
+    assert len(window) > 1000
+    assert [(r.key, r.payload) for r in replayed] == [(r.key, r.payload) for r in window]
+
+    cut = _records(tmp_path / "killed.mcap")
+    assert not read_info(tmp_path / "killed.mcap").complete
+    assert 0 < len([r for r in cut if r.kind != LIVELINESS]) < len(replayed)
+    messages = [r for r in cut if r.kind != LIVELINESS]
+    assert [(r.key, r.payload) for r in messages] == [
+        (r.key, r.payload) for r in window[: len(messages)]
+    ]
+
+
+@pytest.mark.parametrize("speed", [1, 5])
+def test_live_perception_and_behavior_on_a_replay_make_the_recorded_decisions(
+    simulated_hug: SimulatedHug, tmp_path: Path, speed: int
+) -> None:
+    """The recording stands in for the sensor, vision and the arms; perception and behavior
+    run live (behavior with the recorded run's seed). At 1x the replay restamps the messages
+    to now (the default); at 5x it keeps the recorded stamps, so the services take old times
+    (max_skew_s 0), and the live perception's status comes 5x as often: a live service's
+    status rhythm is wall time, and behavior's watchdog counts in message time."""
+    recorded = _decisions(simulated_hug.recording)
+    assert recorded, "the simulated hug made no decision"
+    env = {**loopback_env(free_port()), "HUGGIEBOT_BEHAVIOR_SEED": str(simulated_hug.seed)}
+    replay_args = ["--as", "sensor,vision,arms", "--exclude", "driver/**", "--exclude"]
+    replay_args += ["arms/state", "--exclude", "vision/preview", "--speed", str(speed)]
+    if speed != 1:
+        env["HUGGIEBOT_RUNTIME_MAX_SKEW_S"] = "0"
+        env["HUGGIEBOT_BEHAVIOR_TICK_HZ"] = str(20 * speed)
+        replay_args.append("--keep-time")
+    with processes(tmp_path, env) as procs:
+        fast_status = {"HUGGIEBOT_RUNTIME_STATUS_PERIOD_S": str(0.5 / speed)}
+        perception = procs.huggiebot(
+            "perception", "--model", str(simulated_hug.model), name="perception", env=fast_status
+        )
+        behavior = procs.huggiebot("behavior", name="behavior")
+        for proc in (perception, behavior):
+            proc.wait_for_output(r"bus open", timeout=30)
+        live = _recorder(procs, tmp_path / "live.mcap", "behavior/decision")
+        replay = procs.huggiebot(
+            "replay", str(simulated_hug.recording), *replay_args, "--quiet", name="replay"
+        )
+        assert replay.wait(timeout=90) == 0, replay.stderr()[-2000:]
+        live.signal(signal.SIGINT)
+        assert live.wait(timeout=30) == 0
+    made = _decisions(tmp_path / "live.mcap")
+    assert made == recorded, (
+        f"recorded {len(recorded)}, live {len(made)}\n{behavior.stderr()[-3000:]}"
+    )
