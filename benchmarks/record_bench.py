@@ -22,7 +22,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -91,7 +90,7 @@ def whole_robot(work: Path, seconds: float) -> Path:
     raw = sum(_raw_sizes(out).values()) / 1e6
     print(f"\n1. the whole simulated robot for {seconds:.0f} s (depth frames included)")
     print(f"   messages recorded        {s.get('records')}")
-    print(f"   payload                  {raw:.1f} MB ({mb:.1f} MB on disk, zstd chunks)")
+    print(f"   payload                  {raw:.1f} MB ({mb:.1f} MB on disk, lz4 chunks)")
     print(f"   missing by seq           {s.get('missing_by_seq')}  ({s.get('missing_per_key')})")
     print(f"   dropped by the recorder  {s.get('dropped_by_recorder')}")
     print(f"   recorder CPU             {cpu:.1f} s = {cpu / raw * 1e3:.0f} ms per MB of payload")
@@ -114,7 +113,8 @@ from common.bus import open_session
 from common.config import Source
 from common.messages import wire_encoding
 from common.runtime import ServiceSettings
-from benchmarks.record_bench import ROBOT_RATES, sample_message
+from benchmarks.record_bench import ROBOT_RATES
+from tests.helpers.sample_messages import sample_message
 factor, seconds = float(sys.argv[1]), float(sys.argv[2])
 session = open_session(ServiceSettings.load(Source()).bus)
 pubs = {}
@@ -141,79 +141,6 @@ time.sleep(0.5)
 session.close()
 print(json.dumps({"sent": sent, "elapsed": elapsed}))
 """
-
-
-def sample_message(key: str, seq: int, t: float) -> Any:
-    """A real message of the kind ``key`` carries (values plausible, not meaningful)."""
-    from common import messages as m
-
-    z = np.zeros((2, 6))
-    v = np.zeros(6)
-    if key == "chest/sample":
-        return m.ChestSample(seq=seq, t=t, pressure_pa=100_800.0, mic=5)
-    if key == "chest/status":
-        return m.SensorStatus(
-            seq=seq,
-            t=t,
-            port="/dev/x",
-            connected=True,
-            rate_hz=45.0,
-            rate_low=False,
-            rate_high=False,
-            samples=seq,
-            parse_errors={},
-        )
-    if key == "vision/user":
-        return m.UserObservation(
-            seq=seq,
-            t=t,
-            present=True,
-            track_id=1,
-            distance_m=2.0,
-            height_m=1.7,
-            speed_mps=0.0,
-            approaching=False,
-            in_personal_space=True,
-            bbox=(1, 2, 3, 4),
-        )
-    if key == "perception/gesture":
-        return m.GestureEstimate(
-            seq=seq,
-            t=t,
-            window_end_seq=seq,
-            label="hold",
-            probabilities=(0.9, 0.05, 0.03, 0.02),
-            latency_ms=0.3,
-            gap=False,
-        )
-    if key == "arms/state":
-        return m.ArmState(seq=seq, t=t, phase="rest", angles_deg=z, torques_nm=z)
-    if key.endswith("/feedback"):
-        arm = key.split("/")[2]
-        return m.JointFeedback(seq=seq, t=t, arm=arm, angles_deg=v, velocities_dps=v, torques_nm=v)
-    if key.endswith("/command"):
-        return m.JointCommand(seq=seq, t=t, arm=key.split("/")[2], velocities_dps=v)
-    if key == "sim/truth":
-        return m.SimTruth(seq=seq, t=t, label="arms", fields={"touches": True, "force_n": 1.0})
-    if key == "sim/person":
-        return m.SimPerson(
-            seq=seq, t=t, present=True, girth_m=1.0, height_m=1.7, gap_m=0.0, lean_n=0.0
-        )
-    if key.startswith("heartbeat/"):
-        return m.Heartbeat(seq=seq, t=t, service=key.split("/")[1], handled=seq)
-    return m.ServiceStatus(
-        seq=seq,
-        t=t,
-        service=key.split("/")[1],
-        state="running",
-        uptime_s=1.0,
-        received=seq,
-        published=seq,
-        dropped_invalid=0,
-        dropped_overflow=0,
-        handler_errors=0,
-        detail={},
-    )
 
 
 def ten_times(work: Path, seconds: float) -> None:
@@ -261,7 +188,7 @@ def replay_timing(work: Path, source: Path) -> None:
     time.sleep(1.0)
     replay = [*HUGGIEBOT, "replay", str(source), "--keep-time", "--quiet"]
     replay += ["--exclude", "camera/**", "--exclude", "vision/preview"]
-    subprocess.run(replay, env=env, check=True, timeout=600, capture_output=True)
+    played = subprocess.run(replay, env=env, check=True, timeout=600, capture_output=True)
     time.sleep(0.5)
     rec.send_signal(2)
     _cpu_s(rec, 60)
@@ -281,6 +208,7 @@ def replay_timing(work: Path, source: Path) -> None:
     err_ms = np.abs(((a - a[0]) - (o - o[0])) / 1e6)
     err_ms = np.abs(err_ms - np.median(err_ms))  # the constant latency is not a timing error
     print("\n3. replay at 1x into a second recorder (non-image keys)")
+    print(f"   the player's own lateness: {played.stderr.decode().strip().splitlines()[-1]}")
     print(f"   messages {len(common_keys)} of {len(original)} matched")
     print(
         f"   timing error p50 {pct(err_ms, 50):.2f} ms, p99 {pct(err_ms, 99):.2f} ms, "

@@ -54,7 +54,7 @@ def procs(tmp_path: Path, bus_env: dict[str, str]) -> Iterator[Procs]:
 @dataclass(frozen=True)
 class SimulatedHug:
     """One ``huggiebot sim --secure --record`` run, shared by the tests that need a real hug:
-    its exit code, output, the model it trained, and its recording of the whole bus."""
+    its exit code, output, the model it ran, and its recording of the whole bus."""
 
     code: int
     stdout: str
@@ -65,12 +65,12 @@ class SimulatedHug:
 
 
 @pytest.fixture(scope="session")
-def simulated_hug(tmp_path_factory: pytest.TempPathFactory) -> SimulatedHug:
-    """The model is missing, so the sim trains its own first; behavior draws with a known
-    seed, so a replay of the recording can be held to the recorded decisions. The ordinary
-    world: the visitor's own rubs, pats and squeezes, and the robot's answers to them."""
+def simulated_hug(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path) -> SimulatedHug:
+    """Behavior draws with a known seed, so a replay of the recording can be held to the
+    recorded decisions. The ordinary world: the visitor's own rubs, pats and squeezes, and the
+    robot's answers to them."""
     workdir = tmp_path_factory.mktemp("simulated-hug")
-    model = workdir / "gesture.onnx"
+    model = gesture_model  # the sim's own training when it has none: the fresh-machine test
     recording = workdir / "hug.mcap"
     seed = 7
     env = {**loopback_env(free_port()), "HUGGIEBOT_BEHAVIOR_SEED": str(seed)}

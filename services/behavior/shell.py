@@ -321,15 +321,17 @@ class BehaviorShell:
             self.feed(core.StatusSeen(self._arrival(), m.service))
 
     def on_heartbeat(self, m: msg.Heartbeat, key: str) -> None:
-        """Perception's proof that chest samples are being classified right now."""
+        """Perception's proof that chest samples are being classified right now, stamped with
+        the time of the sample it just classified: message time, like the chest's own."""
+        t = self._observe(m)
         if m.service in self.prepared.core.hold_needs and key.endswith(f"/{m.service}"):
-            self.feed(core.HeartbeatSeen(self._arrival(), m.service))
+            self.feed(core.HeartbeatSeen(t, m.service))
 
     def _arrival(self) -> float:
-        """When a sign of life arrived, on the behavior's clock. A status or heartbeat says
-        "this worker runs now", so it counts when it comes, not by its stamp: a live service
-        beside a replay (its stamps on the wall clock, the replay's ahead or behind) is then
-        judged by what it does, and its stamps never move the clock."""
+        """When a status arrived, on the behavior's clock. A status says "this worker runs
+        now" and is stamped on its host's wall clock, so it counts when it comes, not by its
+        stamp: a live service beside a replay (the replay's time ahead or behind) is judged by
+        what it does, and its stamps never set or drag the message clock."""
         return self.clock.now(self.mono())
 
     def on_alive(self, service: str, alive: bool) -> None:

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from common.messages import BehaviorDecision
+from common.messages import BehaviorDecision, BehaviorState, UserObservation
 from common.recording import LIVELINESS, NS, Record, read_info, read_records
 from tests.conftest import SimulatedHug
 from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
@@ -37,6 +37,22 @@ def _decisions(path: Path) -> list[tuple[Any, ...]]:
         assert isinstance(m, BehaviorDecision)
         out.append((m.index, m.trigger, m.mode, m.probabilities, m.draw, m.chosen, m.excluded))
     return out
+
+
+def _span(path: Path, decisions: int) -> tuple[float, float]:
+    """Seconds into the recording from just before the visitor walks into personal space (a
+    behavior that starts with someone there waits for them to leave) to a second after the
+    ``decisions``-th decision: the part the decisions test replays (the rest is waiting)."""
+    records = _records(path)
+    t0, outside = records[0].log_ns, records[0].log_ns
+    for r in records:
+        m = r.message()
+        if isinstance(m, UserObservation) and not m.in_personal_space:
+            outside = r.log_ns
+        if isinstance(m, BehaviorState) and m.state == "inviting":
+            break
+    last = [r.log_ns for r in records if r.key == DECISION_KEY][:decisions][-1]
+    return max(0.0, (outside - t0) / NS - 0.5), (last - t0) / NS + 1.0
 
 
 def _recorder(procs: Procs, out: Path, *what: str, name: str = "record") -> Any:
@@ -110,16 +126,19 @@ def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_read
 def test_live_perception_and_behavior_on_a_replay_make_the_recorded_decisions(
     simulated_hug: SimulatedHug, tmp_path: Path, speed: int
 ) -> None:
-    """The recording stands in for the sensor, vision and the arms; perception and behavior
-    run live (behavior with the recorded run's seed). At 1x the replay restamps the messages
-    to now (the default); at 5x it keeps the recorded stamps, so the services take old times
-    (max_skew_s 0), and the live perception's status comes 5x as often: a live service's
-    status rhythm is wall time, and behavior's watchdog counts in message time."""
-    recorded = _decisions(simulated_hug.recording)
-    assert recorded, "the simulated hug made no decision"
+    """The recording, from the visitor's walk-in to the last decision (at 1x the third, to
+    keep the suite short), stands in for the sensor, vision and the arms; perception and
+    behavior run live (behavior with the recorded run's seed). At 1x the replay restamps the
+    messages to now (the default); at 5x it keeps the recorded stamps, so the services take
+    old times (max_skew_s 0), and the live perception's status comes 5x as often: a live
+    service's status rhythm is wall time, and behavior's watchdog counts in message time."""
+    recorded = _decisions(simulated_hug.recording)[: 3 if speed == 1 else None]
+    assert len(recorded) >= 3, "the simulated hug made fewer than 3 decisions"
     env = {**loopback_env(free_port()), "HUGGIEBOT_BEHAVIOR_SEED": str(simulated_hug.seed)}
+    start, end = _span(simulated_hug.recording, len(recorded))
     replay_args = ["--as", "sensor,vision,arms", "--exclude", "driver/**", "--exclude"]
     replay_args += ["arms/state", "--exclude", "vision/preview", "--speed", str(speed)]
+    replay_args += ["--start", f"{start:.3f}", "--end", f"{end:.3f}"]
     if speed != 1:
         env["HUGGIEBOT_RUNTIME_MAX_SKEW_S"] = "0"
         env["HUGGIEBOT_BEHAVIOR_TICK_HZ"] = str(20 * speed)

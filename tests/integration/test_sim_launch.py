@@ -15,9 +15,10 @@ pytestmark = pytest.mark.integration
 def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
     simulated_hug: SimulatedHug,
 ) -> None:
-    """The model is trained first; then every service is a client of a router with mutual TLS
-    and the access table, so if the table lacked a key some service needs, no hug would happen.
-    (The open default bus runs the whole robot in the fault-injection suite.)"""
+    """Every service is a client of a router with mutual TLS and the access table, so if the
+    table lacked a key some service needs, no hug would happen. (The open default bus runs the
+    whole robot in the fault-injection suite; the sim training its own model when it has none,
+    in the fresh-machine test.)"""
     sim = simulated_hug
     assert sim.code == 0, sim.stderr[-3000:]
     err = sim.stderr

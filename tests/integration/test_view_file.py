@@ -29,7 +29,6 @@ from common.messages import (
     Message,
     SimTruth,
     Speech,
-    UserObservation,
 )
 from common.recording import (
     LIVELINESS,
@@ -40,6 +39,7 @@ from common.recording import (
     liveliness_payload,
 )
 from tests.helpers.procs import Procs
+from tests.helpers.sample_messages import sample_message
 
 pytestmark = pytest.mark.integration
 
@@ -83,17 +83,8 @@ def _hug() -> list[tuple[str, Message]]:
     out.append(
         ("camera/depth", DepthFrame(seq=1, t=T0, depth_mm=depth, fx=81.4, fy=81.4, cx=80, cy=45))
     )
-    person = UserObservation(
-        seq=1,
-        t=T0,
-        present=True,
-        track_id=1,
-        distance_m=0.6,
-        height_m=1.71,
-        speed_mps=0.0,
-        approaching=False,
-        in_personal_space=True,
-        bbox=(50, 10, 60, 80),
+    person = sample_message(
+        "vision/user", 1, T0, distance_m=0.6, height_m=1.71, bbox=(50, 10, 60, 80)
     )
     out.append(("vision/user", person))
     for t, name in ((0.2, "hugging"), (3.8, "releasing")):

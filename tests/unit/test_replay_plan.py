@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from common.messages import ChestSample, UserObservation, decode_any
+from common.messages import ChestSample, decode_any
 from common.recording import LIVELINESS, NS, Record, classify, liveliness_payload
 from common.replay_plan import ReplayOptions, plan
+from tests.helpers.sample_messages import sample_message
 
 T0 = 1_800_000_000.0
 
@@ -19,18 +20,7 @@ def _records() -> list[Record]:
         chest = ChestSample(seq=i + 1, t=t, pressure_pa=100_800.0, mic=3)
         out.append(classify("huggiebot/huggie/chest/sample", chest.encode(), round(t * NS)))
         if i % 10 == 0:
-            user = UserObservation(
-                seq=i + 1,
-                t=t,
-                present=True,
-                track_id=1,
-                distance_m=2.0,
-                height_m=1.7,
-                speed_mps=0.0,
-                approaching=False,
-                in_personal_space=False,
-                bbox=(1, 2, 3, 4),
-            )
+            user = sample_message("vision/user", i + 1, t)
             out.append(classify("huggiebot/huggie/vision/user", user.encode(), round(t * NS)))
     return out
 
