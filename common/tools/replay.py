@@ -11,6 +11,8 @@ sensor,vision`` for the chest board and the camera, and live services downstream
 from __future__ import annotations
 
 import argparse
+import contextlib
+import queue
 import signal
 import sys
 import threading
@@ -30,6 +32,7 @@ from common.replay_plan import ReplayOptions, plan
 from common.runtime import ServiceSettings
 
 _FINE_S = 0.003
+PREFETCH = 20_000  # records read ahead of the clock
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -126,6 +129,7 @@ class Player:
         self.keep_time = keep_time
         self.quiet = quiet
         self.stop = threading.Event()
+        self.stop_reading = threading.Event()
         self.late_ms: list[float] = []
         self.put = 0
         self._publishers: dict[str, Any] = {}
@@ -173,12 +177,16 @@ class Player:
 
     def _play_once(self) -> None:
         restamp = None if self.keep_time else time.time()
+        self.stop_reading.clear()
+        ahead: queue.Queue[tuple[float, Record] | None] = queue.Queue(maxsize=PREFETCH)
+        reader = threading.Thread(target=self._prefetch, args=(ahead, restamp), daemon=True)
+        reader.start()
         started = time.monotonic()
         last_progress = started
-        records = read_records(self.path, note=_note)
-        for due, record in plan(records, self.options, restamp_to=restamp):
+        while (item := ahead.get()) is not None:
+            due, record = item
             if self._wait_until(started + due):
-                return
+                break
             self.late_ms.append((time.monotonic() - started - due) * 1e3)
             self._put(record)
             if not self.quiet and time.monotonic() - last_progress >= 5.0:
@@ -189,6 +197,28 @@ class Player:
                     file=sys.stderr,
                     flush=True,
                 )
+        self.stop_reading.set()
+        reader.join(timeout=2.0)
+
+    def _prefetch(
+        self, ahead: queue.Queue[tuple[float, Record] | None], restamp: float | None
+    ) -> None:
+        """Read, decompress, select and restamp ahead of the clock, in a thread of its own,
+        so a big chunk (a depth frame's) never makes the player late."""
+        try:
+            records = read_records(self.path, note=_note)
+            for item in plan(records, self.options, restamp_to=restamp):
+                while not self.stop_reading.is_set():
+                    try:
+                        ahead.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if self.stop_reading.is_set():
+                    return
+        finally:
+            with contextlib.suppress(queue.Full):  # full: the player stopped taking
+                ahead.put(None, timeout=1.0)
 
     def _wait_until(self, when: float) -> bool:
         """Sleep until the monotonic time ``when``; True if asked to stop meanwhile. The last

@@ -321,8 +321,7 @@ class BehaviorShell:
             self.feed(core.StatusSeen(self._arrival(), m.service))
 
     def on_heartbeat(self, m: msg.Heartbeat, key: str) -> None:
-        """Perception's proof that chest samples are being classified right now, stamped with
-        the time of the sample it just classified: message time, like the chest's own."""
+        """Perception's proof that chest samples are being classified right now."""
         t = self._observe(m)
         if m.service in self.prepared.core.hold_needs and key.endswith(f"/{m.service}"):
             self.feed(core.HeartbeatSeen(t, m.service))

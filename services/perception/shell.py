@@ -104,14 +104,16 @@ class PerceptionShell:
             else:
                 self.publish_gesture(rs, out, arrival)
         rs.handled += 1
-        # paced and stamped in message time, like every logic timer: a replay at 5x still
-        # shows behavior a heartbeat every 0.1 s of its clock (a clock that went back, a
-        # replay looping, sends one at once)
+        # paced in message time, like every logic timer: a replay at 5x still shows behavior
+        # a heartbeat every 0.1 s of its clock (a clock that went back, a replay looping,
+        # sends one at once). Stamped now, or with the sample's time when that is later (a
+        # fast replay runs ahead of the wall clock); never with an old sample's time, which
+        # would set a fresh behavior's clock into the past.
         if not 0.0 <= msg.t - rs.last_heartbeat < HEARTBEAT_S:
             rs.last_heartbeat = msg.t
             beat = Heartbeat(
                 seq=self._seq(rs, "heartbeat"),
-                t=msg.t,
+                t=max(time.time(), msg.t),
                 service="perception",
                 handled=rs.handled,
             )

@@ -128,10 +128,11 @@ def test_live_perception_and_behavior_on_a_replay_make_the_recorded_decisions(
 ) -> None:
     """The recording, from the visitor's walk-in to the last decision (at 1x the third, to
     keep the suite short), stands in for the sensor, vision and the arms; perception and
-    behavior run live (behavior with the recorded run's seed). At 1x the replay restamps the
-    messages to now (the default); at 5x it keeps the recorded stamps, so the services take
-    old times (max_skew_s 0), and the live perception's status comes 5x as often: a live
-    service's status rhythm is wall time, and behavior's watchdog counts in message time."""
+    behavior run live (behavior with the recorded run's seed). The replay restamps the
+    messages so the first is now (the default). At 5x they run ahead of the wall clock, so the
+    services take them (max_skew_s 0); and what a live service does on the wall clock (its
+    status period, the time it takes to classify a window) is scaled: behavior's watchdogs
+    count in message time."""
     recorded = _decisions(simulated_hug.recording)[: 3 if speed == 1 else None]
     assert len(recorded) >= 3, "the simulated hug made fewer than 3 decisions"
     env = {**loopback_env(free_port()), "HUGGIEBOT_BEHAVIOR_SEED": str(simulated_hug.seed)}
@@ -139,10 +140,10 @@ def test_live_perception_and_behavior_on_a_replay_make_the_recorded_decisions(
     replay_args = ["--as", "sensor,vision,arms", "--exclude", "driver/**", "--exclude"]
     replay_args += ["arms/state", "--exclude", "vision/preview", "--speed", str(speed)]
     replay_args += ["--start", f"{start:.3f}", "--end", f"{end:.3f}"]
-    if speed != 1:
+    if speed != 1:  # what runs on the wall clock, scaled (docs/recording.md)
         env["HUGGIEBOT_RUNTIME_MAX_SKEW_S"] = "0"
         env["HUGGIEBOT_BEHAVIOR_TICK_HZ"] = str(20 * speed)
-        replay_args.append("--keep-time")
+        env["HUGGIEBOT_BEHAVIOR_HEARTBEAT_STALE_S"] = str(0.5 * speed)
     with processes(tmp_path, env) as procs:
         fast_status = {"HUGGIEBOT_RUNTIME_STATUS_PERIOD_S": str(0.5 / speed)}
         perception = procs.huggiebot(
