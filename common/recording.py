@@ -318,6 +318,21 @@ def _scan(
     note(f"{path}: no summary at the end (the recorder did not finish); {count} records read")
 
 
+def recorded_channels(path: Path) -> list[tuple[str, str]]:
+    """Every (key, kind) a file has a channel for: from its summary, without reading the
+    messages; by a scan when the summary is missing (a killed recorder)."""
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: no such file") from None
+    except (McapError, struct.error, EOFError, ValueError, OSError):
+        summary = None
+    if summary is not None:
+        return [(c.topic, c.metadata.get("kind", "")) for c in summary.channels.values()]
+    return list(dict.fromkeys((r.key, r.kind) for r in read_records(path, note=lambda _m: None)))
+
+
 @dataclass(frozen=True)
 class ChannelInfo:
     key: str

@@ -58,8 +58,15 @@ class KeyFilter:
         self._include = [zenoh.KeyExpr(absolute(p)) for p in options.include]
         self._exclude = [zenoh.KeyExpr(absolute(p)) for p in options.exclude]
         self._stand_in = options.stand_in
+        self._decided: dict[str, bool] = {}  # a recording has few keys and many records
 
     def __call__(self, key: str) -> bool:
+        found = self._decided.get(key)
+        if found is None:
+            found = self._decided[key] = self._decide(key)
+        return found
+
+    def _decide(self, key: str) -> bool:
         k = zenoh.KeyExpr(key)
         if self._include and not any(p.intersects(k) for p in self._include):
             return False

@@ -27,8 +27,14 @@ from common import access, logs
 from common.bus import open_session
 from common.config import Source
 from common.messages import message_types, wire_encoding
-from common.recording import LIVELINESS, Record, RecordingError, read_records
-from common.replay_plan import ReplayOptions, plan
+from common.recording import (
+    LIVELINESS,
+    Record,
+    RecordingError,
+    read_records,
+    recorded_channels,
+)
+from common.replay_plan import KeyFilter, ReplayOptions, plan, renamed
 from common.runtime import ServiceSettings
 
 _FINE_S = 0.003
@@ -102,11 +108,10 @@ def run(args: argparse.Namespace, source: Source) -> int:
 
 
 def _keys_of(path: Path, options: ReplayOptions) -> dict[str, str]:
-    """Every key the replay will put, with the kind it carries (one pass over the file)."""
-    keys: dict[str, str] = {}
-    for _due, record in plan(read_records(path, note=_note), options):
-        keys.setdefault(record.key, record.kind)
-    return keys
+    """Every key the selection may put, with the kind it carries (from the file's channels,
+    not its messages: a key with nothing in the time range only gets an unused publisher)."""
+    keep = KeyFilter(options)
+    return {renamed(key, options.robot): kind for key, kind in recorded_channels(path) if keep(key)}
 
 
 def _note(text: str) -> None:
