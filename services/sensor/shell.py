@@ -16,14 +16,18 @@ from common.messages import ChestSample, SensorStatus
 from common.runtime import Service, ServiceSettings
 from services.sensor.core import RateBand, SensorCore
 from services.sensor.protocol import Fault
-from services.sensor.serial_source import BAUD, SerialLines
+from services.sensor.serial_source import BAUD, SerialLines, port_problem
 
 log = logging.getLogger("huggiebot.sensor")
 
 
 @dataclass(frozen=True)
 class SensorSettings:
-    port: str = setting("/dev/ttyACM0", "serial port of the chest board")
+    port: str = setting(
+        "/dev/ttyACM0",
+        "serial port of the chest board: a device or a pyserial URL (socket://HOST:PORT, "
+        "rfc2217://HOST:PORT for ser2net)",
+    )
     baud: int = setting(BAUD, "serial speed", lo=1200, hi=4_000_000)
     min_rate_hz: float = setting(
         40.0, "status flags the rate and logs a warning below this (the board sends ~45 Hz)", lo=0
@@ -33,6 +37,9 @@ class SensorSettings:
     )
 
     def __post_init__(self) -> None:
+        problem = port_problem(self.port)
+        if problem is not None:
+            raise ConfigError(f"sensor: port {self.port!r} is not a usable URL: {problem}")
         if self.max_rate_hz <= self.min_rate_hz:
             raise ConfigError(
                 f"sensor: max_rate_hz ({self.max_rate_hz:g}) must be above "
@@ -45,10 +52,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "Read the HuggieChest board (BME680 pressure + MAX4466 microphone, ~45 Hz) from a serial "
         "port and publish ChestSamples on huggiebot/<robot>/chest/sample, and a SensorStatus "
         "every second on chest/status. Malformed lines are counted, never published; an absent "
-        "or unplugged port is retried."
+        "or unplugged port (or a closed connection) is retried."
     )
     parser.add_argument(
-        "--port", help="serial port (default /dev/ttyACM0; env HUGGIEBOT_SENSOR_PORT)"
+        "--port",
+        help="serial port: a device, or a pyserial URL such as socket://127.0.0.1:7710 (the "
+        "simulated board, a ser2net raw port) or rfc2217://HOST:PORT (ser2net with RFC 2217); "
+        "default /dev/ttyACM0; env HUGGIEBOT_SENSOR_PORT",
     )
     parser.add_argument("--baud", help="serial speed (default 115200)")
     parser.add_argument("--min-rate", dest="min_rate_hz", help="low-rate warning threshold, Hz")
