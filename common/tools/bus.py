@@ -1,7 +1,8 @@
 """``huggiebot bus``: look at the bus like ``ros2 node list`` / ``ros2 topic``.
 
 ``list`` the live services with their health, ``keys`` every key in use, ``hz`` the rate,
-jitter and sequence gaps of a key, ``echo`` messages decoded, ``pub`` a message. The tools
+jitter and sequence gaps of a key, ``echo`` messages decoded, ``pub`` a message, ``wait``
+until services are up (``common/tools/bus_wait.py``). The tools
 only look (identity ``observer``) except ``pub``. Zenoh's callbacks here only copy what
 arrives; counting, decoding and printing happen on the main thread.
 """
@@ -39,6 +40,7 @@ from common.keys import ROOT, Keys
 from common.messages import Message, ServiceStatus, decode_any, message_types, wire_encoding
 from common.rates import KeyTally, Stream
 from common.runtime import Service, ServiceSettings
+from common.tools import bus_wait
 
 QUIET_NOTE_S: Final = 3.0
 """After this long with nothing on KEYEXPR, echo and hz say so and name the keys in use."""
@@ -65,6 +67,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     _configure_hz(sub)
     _configure_echo(sub)
     _configure_pub(sub)
+    bus_wait.configure(sub)
 
 
 Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
@@ -182,6 +185,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         "hz": _hz,
         "echo": _echo,
         "pub": _pub,
+        "wait": bus_wait.run,
     }
     return actions[args.action](settings, args)
 

@@ -381,3 +381,30 @@ def test_an_option_after_the_action_reaches_the_configuration(
 ) -> None:
     assert main(["bus", "list", "--robot", "Not A Robot"]) == 2
     assert "robot" in capsys.readouterr().err
+
+
+def test_wait_counts_a_service_up_only_when_alive_and_running() -> None:
+    from common.tools.bus_wait import not_up
+
+    wanted = ["a", "b", "c", "d"]
+    alive = {"b", "c", "d"}
+    statuses = {"c": status(state="failed"), "d": status(), "a": status()}
+    why = not_up(wanted, alive, statuses)
+    assert list(why) == ["a", "b", "c"]
+    assert "no liveliness token" in why["a"]  # a stale status does not make it alive
+    assert "no status yet" in why["b"]
+    assert "'failed'" in why["c"]
+    assert not_up(["d"], alive, statuses) == {}
+
+
+def test_wait_run_with_a_routers_settings_is_a_client_of_that_router() -> None:
+    from common.config import BusSettings
+    from common.tools.bus_wait import as_client
+
+    router = BusSettings(mode="router", port=7999)
+    client = as_client(router)
+    assert client.mode == "client"
+    assert client.connect_endpoints() == ("tcp/127.0.0.1:7999",)
+    assert client.listen_endpoints() == ()
+    peer = BusSettings(mode="peer")
+    assert as_client(peer) is peer
