@@ -139,14 +139,16 @@ class Player:
         self.put = 0
         self._publishers: dict[str, Any] = {}
         self._tokens: dict[str, Any] = {}
+        self._owner: dict[str, zenoh.Session] = {}
 
     def run(self, keys: dict[str, str], *, delay_s: float, loop: bool) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: self.stop.set())
-        identity = self.settings.bus.identity or access.OBSERVER
-        session = open_session(self.settings.bus, self.stop, identity=identity)
+        sessions: dict[str, zenoh.Session] = {}
         try:
-            self._declare(session, keys, identity)
+            for identity in self.identities():
+                sessions[identity] = open_session(self.settings.bus, self.stop, identity=identity)
+            self._declare(sessions, keys)
             if self.stop.wait(delay_s):
                 return 0
             while not self.stop.is_set():
@@ -159,26 +161,46 @@ class Player:
             for pub in self._publishers.values():
                 pub.undeclare()
             time.sleep(0.1)  # let the last puts leave before the session closes
-            session.close()
+            for session in sessions.values():
+                session.close()
         self._report()
         return 0
 
-    def _declare(self, session: zenoh.Session, keys: dict[str, str], identity: str) -> None:
+    def identities(self) -> list[str]:
+        """Whose certificates the player presents: on a secure bus with ``--as``, each stand-in
+        service's own (one session each, so the router's access table sees the sensor's keys
+        come from the sensor); otherwise the configured identity, or the observer's."""
+        if self.settings.bus.identity:
+            return [self.settings.bus.identity]
+        if self.settings.bus.secure and self.options.stand_in:
+            return list(self.options.stand_in)
+        return [access.OBSERVER]
+
+    def _declare(self, sessions: dict[str, zenoh.Session], keys: dict[str, str]) -> None:
         types = message_types()
         for key, kind in keys.items():
+            session = self._session_for(sessions, key)
             if kind == LIVELINESS:
                 continue
             cls = types.get(kind)
             encoding = wire_encoding(cls) if cls is not None else "application/octet-stream"
-            if self.settings.bus.secure and not access.may_put(identity, key.split("/")[1], key):
-                _note(f"the access table does not let {identity!r} put on {key}")
             self._publishers[key] = session.declare_publisher(
                 key,
                 encoding=zenoh.Encoding(encoding),
                 congestion_control=zenoh.CongestionControl.BLOCK,  # late rather than lost
                 reliability=zenoh.Reliability.RELIABLE,
             )
-        self._session = session
+
+    def _session_for(self, sessions: dict[str, zenoh.Session], key: str) -> zenoh.Session:
+        """The session of the first identity the access table lets put ``key`` (noted when
+        none may: the router will drop it)."""
+        robot = key.split("/")[1]
+        allowed = [i for i in sessions if access.may_put(i, robot, key)]
+        if self.settings.bus.secure and not allowed:
+            _note(f"the access table does not let {', '.join(sessions)} put on {key}")
+        session = sessions[allowed[0] if allowed else next(iter(sessions))]
+        self._owner[key] = session
+        return session
 
     def _play_once(self) -> None:
         restamp = None if self.keep_time else time.time()
@@ -251,7 +273,8 @@ class Player:
         if token is not None:
             token.undeclare()
         if record.alive:
-            self._tokens[record.key] = self._session.liveliness().declare_token(record.key)
+            session = self._owner[record.key]
+            self._tokens[record.key] = session.liveliness().declare_token(record.key)
 
     def _report(self) -> None:
         late = np.asarray(self.late_ms or [0.0])

@@ -84,3 +84,31 @@ def test_restamping_moves_t_by_one_shift_and_keeps_seq() -> None:
 def test_bad_options_are_refused(bad: dict[str, object]) -> None:
     with pytest.raises(ValueError):
         ReplayOptions(**bad)  # type: ignore[arg-type]
+
+
+SECURE = {"HUGGIEBOT_MODE": "client", "HUGGIEBOT_CERTS": "C"}
+
+
+@pytest.mark.parametrize(
+    ("env", "stand_in", "expected"),
+    [
+        (SECURE, ("sensor", "vision"), ["sensor", "vision"]),
+        (SECURE, (), ["observer"]),
+        ({**SECURE, "HUGGIEBOT_IDENTITY": "wizard"}, ("sensor",), ["wizard"]),
+        ({}, ("sensor", "vision"), ["observer"]),  # an open bus checks no certificate
+    ],
+)
+def test_a_replay_on_a_secure_bus_presents_each_stand_ins_own_certificate(
+    env: dict[str, str], stand_in: tuple[str, ...], expected: list[str]
+) -> None:
+    """One session per --as service, so the router's access table sees chest samples come from
+    the sensor's certificate and users from vision's (one identity could put only its own)."""
+    from pathlib import Path
+
+    from common.config import Source
+    from common.runtime import ServiceSettings
+    from common.tools.replay import Player
+
+    settings = ServiceSettings.load(Source(env=env))
+    player = Player(settings, Path("x.mcap"), ReplayOptions(stand_in=stand_in))
+    assert player.identities() == expected
