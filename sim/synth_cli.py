@@ -2,6 +2,7 @@
 
 huggiebot synth corpus OUT [--users 32] [--hugs 16] [--seed 0] [--overlap 0.3 ...]
 huggiebot synth plot [CORPUS] [--out docs/figures] [--users P08 P13]
+huggiebot synth model [OUT] [--force]
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from common.config import Source
+from sim.default_model import DEFAULT_MODEL, ensure_model
 from sim.touch.person import Variability
 
 
@@ -58,6 +60,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     plot.add_argument("corpus", nargs="?", type=Path, help="corpus (default: generate seed 0)")
     plot.add_argument("--out", type=Path, default=Path("docs/figures"))
     plot.add_argument("--users", nargs="*", default=None, help="user ids (default P08 P13)")
+    model = sub.add_parser(
+        "model",
+        help="the default gesture model, trained on a simulated corpus (what sim uses)",
+        description="Train the gesture model 'huggiebot sim' uses when it has none: the paper's "
+        "pipeline (W=50 O=37 T=0.75, 60 trees) on a simulated corpus of 16 users x 16 hugs, "
+        "seed 0, about a minute. An existing file is kept unless --force. A stand-in for "
+        "simulation and replays: a robot should run a model trained on its own torso's data "
+        "(huggiebot train).",
+    )
+    model.add_argument("out", nargs="?", type=Path, default=DEFAULT_MODEL, help="model file")
+    model.add_argument("--force", action="store_true", help="train again over an existing file")
 
 
 def _progress(total: int) -> Any:
@@ -78,6 +91,10 @@ def run(args: argparse.Namespace, source: Source) -> int:
             print(f"huggiebot synth calibrate: {exc}", file=sys.stderr)
             return 2
         return run_sweep(points, args.seed)
+    if args.action == "model":
+        if not ensure_model(args.out, force=args.force):
+            print(f"{args.out}: a model is there already (kept; --force trains again)")
+        return 0
     if args.action == "plot":
         from sim.touch.plot import DEFAULT_USERS, plot_corpus_figures
 
