@@ -11,9 +11,9 @@ import pytest
 
 from services.sensor.protocol import Header, Reading, parse_line
 from sim.chestboard import FakeChestBoard, TcpWire
+from tests.helpers import board_reader
+from tests.helpers.board_reader import READ_TIMEOUT_S, read_lines
 from tests.helpers.procs import wait_until
-
-READ_TIMEOUT_S = 5.0
 
 
 def ramp() -> Iterator[tuple[float, int]]:
@@ -33,19 +33,7 @@ def address(board: FakeChestBoard) -> tuple[str, int]:
 
 
 def connect(board: FakeChestBoard) -> socket.socket:
-    conn = socket.create_connection(address(board), timeout=READ_TIMEOUT_S)
-    conn.settimeout(READ_TIMEOUT_S)
-    return conn
-
-
-def read_lines(conn: socket.socket, n: int) -> list[bytes]:
-    """The first ``n`` lines the reader gets, each waited for at most READ_TIMEOUT_S."""
-    data = b""
-    while data.count(b"\n") < n:
-        chunk = conn.recv(4096)
-        assert chunk, "the board closed the connection"
-        data += chunk
-    return data.split(b"\n")[:n]
+    return board_reader.connect(address(board))
 
 
 def test_a_reader_gets_the_header_first_then_lines_the_sensor_parses(
