@@ -6,7 +6,10 @@ serving the arm driver keys (``huggiebot arms-sim``), and visitors who walk in, 
 hug and leave (``sim/world.py``). The real services run unchanged against it as separate
 processes: sensor, perception, vision, behavior, arms. The launcher supervises them
 (restarting one that dies, as compose would), prints a summary line every few seconds, and
-stops everything cleanly on Ctrl-C or after ``--duration``.
+stops everything cleanly on Ctrl-C or after ``--duration``. With ``--world-only`` it runs the
+world alone, starting no service and needing no model, for a deployment whose services run in
+their own containers: the board then serves its serial stream on TCP (``--board-listen``,
+127.0.0.1:7710 unless told), which ``huggiebot sensor --port socket://HOST:PORT`` reads.
 
 On sim/truth the world says what really happens: who is there (label ``visitor``) and what
 the visitor's hands do (label ``touch``: each change stamped with its moment on the chest
@@ -33,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from common import logs
-from common.config import Source
+from common.config import ConfigError, Source
 from common.fields import Scalar
 from common.messages import (
     ArmEvent,
@@ -50,7 +53,7 @@ from common.runtime import Service, ServiceSettings
 from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
-from sim.chestboard import FakeChestBoard
+from sim.chestboard import Address, FakeChestBoard
 from sim.world import Pace, Story, TouchTruth
 
 log = logging.getLogger("huggiebot.sim")
@@ -60,6 +63,7 @@ TOUCH_CHECK_S = 0.05  # how often the touch truth is checked for a change (publi
 TOUCH_REFRESH_S = 1.0  # the current touch truth again, for a listener who joined late
 RECORDER_STOP_S = 30.0  # time for the recorder to write what it holds and finish the file
 RESTING_PA = 100_800.0  # the untouched chamber: room pressure plus its inflation
+WORLD_ONLY_LISTEN: Address = ("127.0.0.1", 7710)  # where --world-only serves the chest board
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -88,6 +92,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="only the chest: fake board, sensor and perception",
     )
     parser.add_argument(
+        "--world-only",
+        action="store_true",
+        help="only the simulated world (chest board, camera frames on camera/depth, sim/person, "
+        "sim/truth, the visitors): no service started or supervised, no model needed; the "
+        "services run elsewhere (their own containers). The board serves on TCP, "
+        f"--board-listen, default {WORLD_ONLY_LISTEN[0]}:{WORLD_ONLY_LISTEN[1]}",
+    )
+    parser.add_argument(
+        "--board-listen",
+        type=board_address,
+        metavar="HOST:PORT",
+        help="serve the chest board's serial stream on TCP at HOST:PORT instead of a pty, for "
+        "'huggiebot sensor --port socket://HOST:PORT' (one reader at a time); default with "
+        f"--world-only: {WORLD_ONLY_LISTEN[0]}:{WORLD_ONLY_LISTEN[1]}, else a pty",
+    )
+    parser.add_argument(
         "--secure",
         action="store_true",
         help="the secure bus: a router with mutual TLS and the access table (huggiebot config "
@@ -100,6 +120,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="record the whole bus to FILE.mcap ('huggiebot record -o FILE'), started first and "
         "stopped last so the file is complete; 'huggiebot export FILE OUT/' makes it a corpus",
     )
+
+
+def board_address(text: str) -> Address:
+    """``HOST:PORT`` for --board-listen."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, e.g. 127.0.0.1:7710, not {text!r}")
+    return host, int(port)
 
 
 @dataclass
@@ -191,12 +219,15 @@ def ensure_model(path: Path) -> None:
 class World:
     """Runs the story in the launcher: the chest board's signal, the camera, the torso."""
 
-    def __init__(self, service: Service, story: Story, link: Path) -> None:
+    def __init__(
+        self, service: Service, story: Story, link: Path | None, listen: Address | None = None
+    ) -> None:
+        """The board on a pty at ``link`` or on TCP at ``listen``: one of them."""
         self.service = service
         self.story = story
         self.lock = threading.Lock()
         self.started = time.monotonic()
-        self.board = FakeChestBoard(self._touch(), link)
+        self.board = FakeChestBoard(self._touch(), link, listen=listen)
         self.camera = CameraSim(
             Scenario("nobody", (), float("inf")),
             CAMERA_HZ,
@@ -342,30 +373,22 @@ class World:
 def run(args: argparse.Namespace, source: Source) -> int:
     settings = ServiceSettings.load(source)
     logs.setup("sim", settings.log)
+    listen = args.board_listen or (WORLD_ONLY_LISTEN if args.world_only else None)
+    if args.world_only:
+        return _run_world_only(args, settings, listen)
     ensure_model(args.model)
     workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
     if args.secure:
         settings = _secure(settings, workdir / "certs")
     service = Service("sim", settings)
     story = Story(seed=args.seed, pace=Pace.quick() if args.quick else Pace())
-    world = World(service, story, workdir / "huggiechest")
-    dash = Dashboard()
-    keys = service.keys
-    service.subscribe(keys.chest_status, SensorStatus, lambda m, _k: setattr(dash, "sensor", m))
-    service.subscribe(
-        keys.behavior_state, BehaviorState, lambda m, _k: setattr(dash, "behavior", m)
-    )
-    service.subscribe(
-        keys.perception_gesture, GestureEstimate, lambda m, _k: setattr(dash, "gesture", m.label)
-    )
-    service.subscribe(
-        keys.status("*"), ServiceStatus, lambda m, _k: dash.services.__setitem__(m.service, m)
-    )
+    world = World(service, story, None if listen else workdir / "huggiechest", listen)
+    dash = _dashboard(service)
 
     env = {**os.environ, **_bus_env(settings)}
     cli = [sys.executable, "-m", "common.cli"]
     wanted = [
-        ("sensor", ["sensor", "--port", str(world.board.link)]),
+        ("sensor", ["sensor", "--port", world.board.port]),
         ("perception", ["perception", "--model", str(args.model)]),
     ]
     if not args.only_chest:
@@ -425,7 +448,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         log.info(
             "simulation up: %s; chest board on %s; logs in %s",
             ", ".join(c.name for c in children),
-            world.board.link,
+            world.board.port,
             workdir,
         )
 
@@ -441,14 +464,83 @@ def run(args: argparse.Namespace, source: Source) -> int:
         for child in reversed(children):
             child.stop()
         world.board.stop()
-        log.info(
-            "simulation stopped after %d visitor(s) and %d hug(s); logs kept in %s",
-            story.visitors,
-            story.hugs,
-            workdir,
-        )
+        _report_end(story, f"logs kept in {workdir}")
         if recording is not None:
             _report_recording(recording)
+
+
+def _run_world_only(
+    args: argparse.Namespace, settings: ServiceSettings, listen: Address | None
+) -> int:
+    """The world alone: the board on TCP, the camera and the visitors; the services run
+    elsewhere and meet it on the bus and on the board's socket."""
+    options = (
+        ("--secure", args.secure),
+        ("--record", args.record),
+        ("--only-chest", args.only_chest),
+    )
+    given = [flag for flag, on in options if on]
+    if given:
+        raise ConfigError(
+            f"--world-only starts no process, so {' and '.join(given)} cannot apply: run the "
+            "router, the recorder and the services in their own containers"
+        )
+    service = Service("sim", settings)
+    story = Story(seed=args.seed, pace=Pace.quick() if args.quick else Pace())
+    world = World(service, story, None, listen)
+    dash = _dashboard(service)
+    try:
+        world.board.start()
+    except OSError as exc:
+        raise ConfigError(f"cannot serve the chest board on {world.board.port}: {exc}") from exc
+    started = time.monotonic()
+    log.info(
+        "world only (no services started): chest board served on %s (huggiebot sensor --port "
+        "%s); depth frames on %s",
+        world.board.port,
+        world.board.port,
+        service.keys.camera_depth,
+    )
+
+    def tick() -> None:
+        if args.duration and time.monotonic() - started >= args.duration:
+            service.stop()
+
+    service.every(0.2, tick)
+    service.every(
+        args.summary_every, lambda: print(dash.line(time.monotonic() - started, story), flush=True)
+    )
+    try:
+        return service.run()
+    finally:
+        world.board.stop()
+        _report_end(story, f"the chest board on {world.board.port} closed")
+
+
+def _dashboard(service: Service) -> Dashboard:
+    """The summary line's state, from what the services say on the bus."""
+    dash = Dashboard()
+    keys = service.keys
+    service.subscribe(keys.chest_status, SensorStatus, lambda m, _k: setattr(dash, "sensor", m))
+    service.subscribe(
+        keys.behavior_state, BehaviorState, lambda m, _k: setattr(dash, "behavior", m)
+    )
+    service.subscribe(
+        keys.perception_gesture, GestureEstimate, lambda m, _k: setattr(dash, "gesture", m.label)
+    )
+    service.subscribe(
+        keys.status("*"), ServiceStatus, lambda m, _k: dash.services.__setitem__(m.service, m)
+    )
+    return dash
+
+
+def _report_end(story: Story, where: str) -> None:
+    log.info(
+        "simulation stopped after %d visitor(s) and %d hug(s); %s",
+        story.visitors,
+        story.hugs,
+        where,
+    )
 
 
 def _mcap_name(path: Path) -> Path:
