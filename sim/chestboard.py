@@ -174,7 +174,7 @@ class TcpWire:
         while self._server is not None:
             try:
                 conn, peer = self._server.accept()
-            except (BlockingIOError, InterruptedError):
+            except OSError:  # none waiting (BlockingIOError), or one gone before it was taken
                 break
             if self._reader is None:
                 conn.setblocking(False)
@@ -209,7 +209,7 @@ class TcpWire:
 
 
 def _hung_up(conn: socket.socket) -> bool:
-    """Whether the peer closed: a reader never writes, so anything readable is its end."""
+    """Whether the peer closed (an empty read); whatever a reader sends is dropped."""
     try:
         data = conn.recv(4096)
     except (BlockingIOError, InterruptedError):
