@@ -54,6 +54,7 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
 from sim.chestboard import Address, FakeChestBoard
+from sim.default_model import ensure_model
 from sim.world import Pace, Story, TouchTruth
 
 log = logging.getLogger("huggiebot.sim")
@@ -181,39 +182,6 @@ class Dashboard:
         running = sorted(n for n, s in self.services.items() if s.state == "running")
         parts.append(f"up: {','.join(running) or '-'}")
         return " | ".join(parts)
-
-
-def ensure_model(path: Path) -> None:
-    """Train a gesture model on a simulated corpus when there is none yet (about a minute)."""
-    if path.exists():
-        return
-    from services.perception.dataset import find_hug
-    from services.perception.recordings import read_recordings
-    from services.perception.train_cli import fit_and_save
-    from services.perception.training import PAPER_CHOICE, Config, FeatureCache
-    from sim.touch.corpus import write_corpus
-
-    print(
-        f"no gesture model at {path}: training one on a simulated corpus (16 users x 16 "
-        "hugs, the paper's W=50 O=37 T=0.75); this happens once",
-        flush=True,
-    )
-    started = time.monotonic()
-    with tempfile.TemporaryDirectory() as tmp:
-        corpus = write_corpus(Path(tmp) / "corpus", users=16, hugs=16, seed=0)
-        recs = list(read_recordings(corpus).recordings)
-        cache = FeatureCache(recs, [find_hug(r) for r in recs])
-        fit_and_save(
-            cache,
-            Config(*PAPER_CHOICE),
-            trees=60,
-            seed=0,
-            path=path,
-            data_sha="simulated corpus, seed 0",
-            protocol="all segments",
-            notes="trained by huggiebot sim",
-        )
-    print(f"model ready in {time.monotonic() - started:.0f} s → {path}", flush=True)
 
 
 class World:
