@@ -40,6 +40,7 @@ from common.recording import (
     read_info,
     run_metadata,
 )
+from common.replay_plan import KeyFilter, ReplayOptions
 from common.runtime import ServiceSettings
 
 MAX_PENDING_BYTES = 512 * 1024 * 1024  # queued and not yet written; beyond it, drop and count
@@ -92,6 +93,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "zstd (files about 40%% smaller), none",
     )
     parser.add_argument(
+        "--exclude",
+        action="append",
+        default=[],
+        metavar="KEYEXPR",
+        help="leave out keys matching (repeatable; relative to the robot like KEYEXPR), e.g. "
+        "camera/depth: the simulated camera alone is about 16 MB/s",
+    )
+    parser.add_argument(
         "--no-liveliness", action="store_true", help="do not record liveliness changes"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
@@ -132,6 +141,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         compression=args.compression,
         liveliness=not args.no_liveliness,
         progress=not args.quiet,
+        exclude=tuple(args.exclude),
     )
     return recorder.run(args.duration)
 
@@ -183,6 +193,7 @@ class Recorder:
         compression: str = "lz4",
         liveliness: bool = True,
         progress: bool = True,
+        exclude: tuple[str, ...] = (),
     ) -> None:
         self.settings = settings
         self.keys = keys
@@ -195,6 +206,7 @@ class Recorder:
         self.compression = compression
         self.liveliness = liveliness
         self.progress = progress
+        self._keep = KeyFilter(ReplayOptions(exclude=exclude)) if exclude else None
         self.tally = Tally()
         self._pending: deque[tuple[str, bytes, int, str | None]] = deque()
         self._pending_bytes = 0
@@ -218,12 +230,15 @@ class Recorder:
                 time.sleep(POLL_S)
                 continue
             now = time.time_ns()
+            key = str(sample.key_expr)
+            if self._keep is not None and not self._keep(key):
+                continue
             payload = sample.payload.to_bytes()
             with self._lock:
                 if self._pending_bytes + len(payload) > MAX_PENDING_BYTES:
                     self.tally.dropped += 1
                     continue
-                self._pending.append((str(sample.key_expr), payload, now, str(sample.encoding)))
+                self._pending.append((key, payload, now, str(sample.encoding)))
                 self._pending_bytes += len(payload)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:

@@ -84,6 +84,7 @@ def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_read
     start, end = WINDOW
     with processes(tmp_path, loopback_env(free_port())) as procs:
         again = _recorder(procs, tmp_path / "again.mcap")
+        lean = _recorder(procs, tmp_path / "lean.mcap", "--exclude", "camera/*", name="lean")
         killed = _recorder(procs, tmp_path / "killed.mcap", "--flush", "0.5", name="killed")
         replay = procs.huggiebot(
             "replay",
@@ -101,8 +102,9 @@ def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_read
         wait_until(lambda: (tmp_path / "killed.mcap").stat().st_size > 2_000_000, timeout=30)
         killed.signal(signal.SIGKILL)
         assert replay.wait(timeout=60) == 0, replay.stderr()[-2000:]
-        again.signal(signal.SIGINT)
-        assert again.wait(timeout=30) == 0, again.stderr()[-2000:]
+        for recorder in (again, lean):
+            recorder.signal(signal.SIGINT)
+            assert recorder.wait(timeout=30) == 0, recorder.stderr()[-2000:]
 
     first = simulated_hug.recording
     t0 = _records(first)[0].log_ns
@@ -112,6 +114,10 @@ def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_read
     replayed = [r for r in _records(tmp_path / "again.mcap") if r.kind != LIVELINESS]
     assert len(window) > 1000
     assert [(r.key, r.payload) for r in replayed] == [(r.key, r.payload) for r in window]
+    depth = "huggiebot/huggie/camera/depth"
+    assert any(r.key == depth for r in replayed)
+    lean_records = [r for r in _records(tmp_path / "lean.mcap") if r.kind != LIVELINESS]
+    assert [r.key for r in lean_records] == [r.key for r in replayed if r.key != depth]
 
     cut = _records(tmp_path / "killed.mcap")
     assert not read_info(tmp_path / "killed.mcap").complete
