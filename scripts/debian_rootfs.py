@@ -40,8 +40,9 @@ def ensure_packages(say: Callable[[str], None], *commands: tuple[str, str]) -> N
     if not missing:
         return
     say(f"installing {', '.join(missing)} from Debian")
-    _run("apt-get", "update", "-qq")
-    _run("apt-get", "install", "-y", "-qq", *missing, stdout=subprocess.DEVNULL)
+    quiet = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    _run("apt-get", "update", "-qq", env=quiet)
+    _run("apt-get", "install", "-y", "-qq", *missing, stdout=subprocess.DEVNULL, env=quiet)
 
 
 def ensure_rootfs(say: Callable[[str], None], rebuild: bool = False) -> Path:

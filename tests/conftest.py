@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -7,6 +8,10 @@ from pathlib import Path
 import pytest
 
 from tests.helpers.procs import Procs, free_port, loopback_env, processes
+
+# The Docker stage (tests/docker) needs root and an engine of its own: scripts/docker-test
+# runs it; the plain test command leaves it out.
+collect_ignore = [] if os.environ.get("HUGGIEBOT_DOCKER_TEST") == "1" else ["docker"]
 
 
 @pytest.fixture

@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import threading
 import time
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Final
 
-from common.bus import open_session
+from common.bus import BusUnavailableError, open_session
 from common.config import BusSettings
 from common.keys import Keys
 from common.messages import ServiceStatus
@@ -70,7 +71,17 @@ def run(settings: ServiceSettings, args: argparse.Namespace) -> int:
 
     keys = Keys(settings.bus.robot)
     started = time.monotonic()
-    session = open_session(as_client(settings.bus))
+    gave_up = threading.Event()  # --timeout bounds the wait for a router too
+    timer = threading.Timer(args.timeout, gave_up.set)
+    timer.daemon = True
+    timer.start()
+    try:
+        session = open_session(as_client(settings.bus), gave_up)
+    except BusUnavailableError as exc:
+        print(f"no bus within {args.timeout:g} s: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        timer.cancel()
     watch = ServiceWatch(session, keys)
     try:
         while True:

@@ -14,6 +14,7 @@ import os
 import re
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,31 +43,16 @@ class Outcome:
     notes: dict[str, Any] = field(default_factory=dict)
 
 
-class SimRig:
-    def __init__(self, procs: Procs, port: int, model: Path, seed: int = 1) -> None:
-        self.port = port
-        self.truth: Probe[SimTruth] = Probe(port, KEYS.sim_truth, SimTruth)
-        self.events: Probe[ArmEvent] = Probe(port, KEYS.arms_event, ArmEvent)
-        self.status: Probe[ServiceStatus] = Probe(port, KEYS.status("*"), ServiceStatus)
-        self.tx = Sender(port)
-        self.sim: Proc = procs.huggiebot(
-            "sim",
-            "--quick",
-            "--seed",
-            str(seed),
-            "--model",
-            str(model),
-            "--summary-every",
-            "5",
-            name="sim",
-            env={"HUGGIEBOT_FAULT_INJECTION": "1"},
-        )
-        self.last_visitor = 0
+class WorldWatch:
+    """The simulated world seen from the bus: who is there, and whether an arm touches them.
 
-    def close(self) -> None:
-        for probe in (self.truth, self.events, self.status):
-            probe.close()
-        self.tx.close()
+    ``tail`` gives the log text to show when a wait fails (the launcher's, or the containers').
+    """
+
+    def __init__(self, truth: Probe[SimTruth], tail: Callable[[], str]) -> None:
+        self.truth = truth
+        self.tail = tail
+        self.last_visitor = 0
 
     # what the world says ----------------------------------------------------------------
     def visitor(self) -> dict[str, Any]:
@@ -77,14 +63,6 @@ class SimRig:
 
     def arms_truth(self, after_t: float) -> list[SimTruth]:
         return [m for m in self.truth.snapshot() if m.label == "arms" and m.t > after_t]
-
-    def pid(self, child: str) -> int:
-        found = re.findall(rf"started {re.escape(child)} \(pid (\d+)\)", self.sim.stderr())
-        assert found, f"{child} never started:\n{self.sim.stderr()[-3000:]}"
-        return int(found[-1])
-
-    def restarts(self, child: str) -> int:
-        return len(re.findall(rf"started {re.escape(child)} \(pid", self.sim.stderr())) - 1
 
     # waiting ------------------------------------------------------------------------------
     def wait_hugged(self, timeout: float = 90.0) -> int:
@@ -106,7 +84,7 @@ class SimRig:
         except AssertionError:
             raise AssertionError(
                 f"no new visitor hugged within {timeout} s; world says {self.visitor()}\n"
-                f"{self.sim.stderr()[-4000:]}"
+                f"{self.tail()[-4000:]}"
             ) from None
         self.last_visitor = number
         return number
@@ -132,7 +110,7 @@ class SimRig:
         except AssertionError:
             raise AssertionError(
                 f"the person was still held {timeout} s after {since_t:.2f}; "
-                f"world says {self.visitor()}\n{self.sim.stderr()[-4000:]}"
+                f"world says {self.visitor()}\n{self.tail()[-4000:]}"
             ) from None
 
     def wait_wish(self, timeout: float = 60.0) -> float:
@@ -142,6 +120,40 @@ class SimRig:
         if remaining > 0:
             time.sleep(min(remaining, timeout))
         return float(wish)
+
+
+class SimRig(WorldWatch):
+    def __init__(self, procs: Procs, port: int, model: Path, seed: int = 1) -> None:
+        self.port = port
+        self.events: Probe[ArmEvent] = Probe(port, KEYS.arms_event, ArmEvent)
+        self.status: Probe[ServiceStatus] = Probe(port, KEYS.status("*"), ServiceStatus)
+        self.tx = Sender(port)
+        self.sim: Proc = procs.huggiebot(
+            "sim",
+            "--quick",
+            "--seed",
+            str(seed),
+            "--model",
+            str(model),
+            "--summary-every",
+            "5",
+            name="sim",
+            env={"HUGGIEBOT_FAULT_INJECTION": "1"},
+        )
+        super().__init__(Probe(port, KEYS.sim_truth, SimTruth), self.sim.stderr)
+
+    def close(self) -> None:
+        for probe in (self.truth, self.events, self.status):
+            probe.close()
+        self.tx.close()
+
+    def pid(self, child: str) -> int:
+        found = re.findall(rf"started {re.escape(child)} \(pid (\d+)\)", self.sim.stderr())
+        assert found, f"{child} never started:\n{self.sim.stderr()[-3000:]}"
+        return int(found[-1])
+
+    def restarts(self, child: str) -> int:
+        return len(re.findall(rf"started {re.escape(child)} \(pid", self.sim.stderr())) - 1
 
     # faults -------------------------------------------------------------------------------
     def signal(self, child: str, sig: int) -> float:
