@@ -28,26 +28,12 @@ def bus_env(bus_port: int) -> dict[str, str]:
 @pytest.fixture(scope="session")
 def gesture_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small gesture model trained once on a simulated corpus, for the perception tests."""
-    from services.perception.dataset import find_hug
-    from services.perception.recordings import read_recordings
-    from services.perception.train_cli import fit_and_save
-    from services.perception.training import Config, FeatureCache
-    from sim.touch.corpus import write_corpus
+    from sim.default_model import train_on_simulated_corpus
 
-    root = tmp_path_factory.mktemp("model")
-    recs = list(read_recordings(write_corpus(root / "corpus", users=8, seed=11)).recordings)
-    path = root / "gesture.onnx"
-    fit_and_save(
-        FeatureCache(recs, [find_hug(r) for r in recs]),
-        Config(50, 37, 0.75),
-        trees=40,
-        seed=0,
-        path=path,
-        data_sha="test",
-        protocol="test",
-        notes="",
+    path = tmp_path_factory.mktemp("model") / "gesture.onnx"
+    return train_on_simulated_corpus(
+        path, users=8, seed=11, trees=40, data_sha="test", protocol="test", notes=""
     )
-    return path
 
 
 @pytest.fixture

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import docker
 
+from tests.helpers.procs import wait_until
+
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "scripts"))
 from debian_rootfs import ensure_packages, ensure_rootfs, network_ca  # noqa: E402
@@ -164,11 +166,8 @@ def folder_from(container: object, path: str, into: Path) -> Path:
 def wait_for(
     what: str, check: Callable[[], object], timeout_s: float, poll_s: float = 0.5
 ) -> object:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = check()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what}: not within {timeout_s:.0f} s")
-        time.sleep(poll_s)
+    """``wait_until`` that names what it waited for."""
+    try:
+        return wait_until(check, timeout_s, poll_s)
+    except AssertionError:
+        raise AssertionError(f"{what}: not within {timeout_s:.0f} s") from None
