@@ -157,7 +157,9 @@ class SeqGaps:
         return sum(self.missing.values())
 
 
-def run_metadata(robot: str, config: dict[str, Any], keyexpr: str) -> dict[str, str]:
+def run_metadata(
+    robot: str, config: dict[str, Any], keyexpr: str, exclude: tuple[str, ...] = ()
+) -> dict[str, str]:
     """What a recording says about where it came from (MCAP metadata is text to text)."""
     from importlib.metadata import PackageNotFoundError, version
 
@@ -168,6 +170,7 @@ def run_metadata(robot: str, config: dict[str, Any], keyexpr: str) -> dict[str, 
     return {
         "robot": robot,
         "keyexpr": keyexpr,
+        "exclude": ",".join(exclude),  # keys left out on purpose: absent, not lost
         "huggiebot_version": ours,
         "host": platform.node(),
         "python": platform.python_version(),

@@ -34,9 +34,14 @@ def _run(*args: str, **kwargs: object) -> subprocess.CompletedProcess[bytes]:
     return subprocess.run(list(args), check=True, **kwargs)  # type: ignore[call-overload]
 
 
+def find(command: str) -> str | None:
+    """A command's path, looking in the sbin folders too (not on every root's PATH)."""
+    return shutil.which(command, path=f"{os.environ.get('PATH', '')}:/usr/sbin:/sbin")
+
+
 def ensure_packages(say: Callable[[str], None], *commands: tuple[str, str]) -> None:
     """Install each (command, Debian package) whose command is missing."""
-    missing = [package for command, package in commands if not shutil.which(command)]
+    missing = [package for command, package in commands if not find(command)]
     if not missing:
         return
     say(f"installing {', '.join(missing)} from Debian")

@@ -206,6 +206,7 @@ class Recorder:
         self.compression = compression
         self.liveliness = liveliness
         self.progress = progress
+        self.exclude = exclude
         self._keep = KeyFilter(ReplayOptions(exclude=exclude)) if exclude else None
         self.tally = Tally()
         self._pending: deque[tuple[str, bytes, int, str | None]] = deque()
@@ -262,7 +263,7 @@ class Recorder:
         path.parent.mkdir(parents=True, exist_ok=True)
         writer = RecordingWriter(
             path,
-            run_metadata(self.keys.robot, config, self.keyexpr),
+            run_metadata(self.keys.robot, config, self.keyexpr, self.exclude),
             chunk_size=self.chunk_size,
             compression=self.compression,
         )
@@ -392,6 +393,8 @@ def _info(path: Path) -> int:
         print("complete:  no: the recorder did not finish; read up to its last whole chunk")
     robot, version = run_meta.get("robot", "?"), run_meta.get("huggiebot_version", "?")
     print(f"robot:     {robot} (huggiebot {version}, host {run_meta.get('host', '?')})")
+    if run_meta.get("exclude"):
+        print(f"left out:  {run_meta['exclude']} (on purpose, not lost)")
     if info.count:
         start = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(info.first_ns / NS))
         print(f"start:     {start}")

@@ -28,7 +28,7 @@ from tests.helpers.procs import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "scripts"))
-from debian_rootfs import ensure_packages, ensure_rootfs, network_ca  # noqa: E402
+from debian_rootfs import ensure_packages, ensure_rootfs, find, network_ca  # noqa: E402
 
 CACHE = Path(os.environ.get("HUGGIEBOT_DOCKER_CACHE", "/var/cache/huggiebot-docker"))
 RUN = Path("/run/huggiebot-docker-test")
@@ -61,7 +61,7 @@ class Engine:
         with open(self.log, "ab") as out:
             self.proc = subprocess.Popen(
                 [
-                    "dockerd",
+                    find("dockerd") or "dockerd",
                     f"--data-root={CACHE / 'data'}",
                     f"--exec-root={RUN / 'exec'}",
                     f"--pidfile={self.pidfile}",

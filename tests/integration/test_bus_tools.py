@@ -31,10 +31,7 @@ def finished(proc: Proc, timeout: float = 60) -> str:
 
 
 def test_list_keys_hz_and_echo_against_a_running_publisher(procs: Procs, bus_port: int) -> None:
-    waiter = procs.huggiebot("bus", "wait", "ticker", "--timeout", "60", name="wait")
-    waiter.wait_for_output("bus open", timeout=30)  # waiting before the ticker exists
     procs.start(TICKER, name="ticker").wait_for_output("bus open", timeout=30)
-    assert finished(waiter).strip() == "up: ticker"
     with Probe(bus_port, Keys("huggie").status("ticker"), ServiceStatus) as status:
         wait_until(status.snapshot, timeout=30)  # the ticker is up and has a status out
     echo = ["bus", "echo", "chest/sample", "--json", "--field", "mic", "--field", "seq"]
@@ -95,6 +92,15 @@ def test_list_says_so_when_no_service_is_alive(procs: Procs) -> None:
     lister = procs.huggiebot("bus", "list", "--timeout", "1", name="list")
     assert lister.wait(timeout=60) == 1
     assert "no live services" in lister.stderr()
+
+
+def test_wait_returns_once_the_service_is_up(procs: Procs) -> None:
+    """Started before the ticker exists. (On its own bus port: the first peer holds the
+    rendezvous port, and a tool that leaves takes it away from whoever comes after.)"""
+    waiter = procs.huggiebot("bus", "wait", "ticker", "--timeout", "60", name="wait")
+    waiter.wait_for_output("bus open", timeout=30)
+    procs.start(TICKER, name="ticker").wait_for_output("bus open", timeout=30)
+    assert finished(waiter).strip() == "up: ticker"
 
 
 def test_wait_fails_at_its_timeout_and_says_why(procs: Procs) -> None:

@@ -118,6 +118,9 @@ def test_a_replay_recorded_again_is_the_same_and_a_killed_recorder_leaves_a_read
     assert any(r.key == depth for r in replayed)
     lean_records = [r for r in _records(tmp_path / "lean.mcap") if r.kind != LIVELINESS]
     assert [r.key for r in lean_records] == [r.key for r in replayed if r.key != depth]
+    assert (
+        read_info(tmp_path / "lean.mcap").metadata["huggiebot.recording"]["exclude"] == "camera/*"
+    )
 
     cut = _records(tmp_path / "killed.mcap")
     assert not read_info(tmp_path / "killed.mcap").complete
