@@ -24,9 +24,10 @@ RUN cp "$(python3 /tmp/fetch_uv.py)" /usr/local/bin/uv && uv --version
 WORKDIR /app
 ARG EXTRAS=""
 # Dependencies first (their layer survives source changes), then the project itself.
-COPY pyproject.toml uv.lock README.md ./
+COPY pyproject.toml uv.lock ./
 RUN uv sync --frozen --no-dev --no-install-project \
         $(for e in $(echo "$EXTRAS" | tr ',' ' '); do printf -- '--extra %s ' "$e"; done)
+COPY README.md ./
 COPY common common
 COPY services services
 COPY sim sim
