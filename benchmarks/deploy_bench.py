@@ -11,6 +11,7 @@ system stays cached, as the fresh-machine test that runs before it in CI leaves 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -32,8 +33,9 @@ def main() -> int:
         print("deploy_bench: needs root (scripts/docker-test starts dockerd)", file=sys.stderr)
         return 1
     env = dict(os.environ)
-    with tempfile.TemporaryDirectory(dir="/var/tmp") as cache:
-        if args.cold:
+    empty = tempfile.TemporaryDirectory(dir="/var/tmp") if args.cold else contextlib.nullcontext()
+    with empty as cache:
+        if cache is not None:
             env["HUGGIEBOT_DOCKER_CACHE"] = cache
         started = time.monotonic()
         done = subprocess.run(
