@@ -49,7 +49,6 @@ from common.messages import (
 from common.runtime import Service, ServiceSettings
 from services.behavior import core, eq3
 from services.behavior.shell import BehaviorServiceSettings, BehaviorShell, prepare
-from services.behavior.speech import Speaker
 from tests.helpers.procs import free_port, wait_until
 
 KEYS = Keys("bench")
@@ -200,8 +199,8 @@ def start_service(port: int) -> tuple[Service, TimedShell, threading.Thread]:
         bus=BusSettings(robot="bench", port=port), runtime=RuntimeSettings(max_skew_s=0.0)
     )
     service = Service("behavior", settings)
-    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), speak="log"))
-    shell = TimedShell(service, prepared, Speaker("log"))
+    prepared = prepare(BehaviorServiceSettings(seed=1, needed=()))
+    shell = TimedShell(service, prepared)
     worker = threading.Thread(target=service.run, kwargs={"install_signals": False}, daemon=True)
     worker.start()
     wait_until(lambda: service.state == "running", 10)

@@ -42,6 +42,10 @@ WORLD = "sim"
 """The simulated world in ``huggiebot sim``: the camera, the chest board's signal, the person."""
 CAMERA = "camera-sim"
 WIZARD = "wizard"
+CONSOLE = "console"
+"""The operator's web page (``huggiebot console``): the wizard's rights, in a browser."""
+FACE = "face"
+"""The robot's face and voice (``huggiebot face``)."""
 OBSERVER = "observer"
 """Tools that only look (``bus list``, ``bus echo``): they read everything and put nothing."""
 ROUTER = "router"
@@ -56,6 +60,8 @@ SERVICES = (
     WORLD,
     CAMERA,
     WIZARD,
+    CONSOLE,
+    FACE,
     ROUTER,
 )
 """Identities that announce themselves (liveliness token, status)."""
@@ -78,18 +84,43 @@ def _driver_keys(side: str) -> list[str]:
     return [f"driver/arms/{arm}/{side}" for arm in ARMS]
 
 
+def _status_readers(service: str) -> tuple[str, ...]:
+    """Behavior and the world watch every service; the face and the console read behavior's
+    (its phase, for a page opened after behavior's last change, and its mode)."""
+    pages = (CONSOLE, FACE) if service == BEHAVIOR else ()
+    return (BEHAVIOR, WORLD, *pages, OBSERVER)
+
+
 ROUTES: tuple[Route, ...] = (
-    Route("chest/sample", (SENSOR,), (PERCEPTION, OBSERVER), "the chest board's readings"),
+    Route("chest/sample", (SENSOR,), (PERCEPTION, CONSOLE, OBSERVER), "the chest board's readings"),
     Route("chest/status", (SENSOR,), (BEHAVIOR, WORLD, OBSERVER), "the board's link and rate"),
     Route("camera/depth", (WORLD, CAMERA), (VISION, OBSERVER), "depth frames"),
-    Route("vision/user", (VISION,), (BEHAVIOR, OBSERVER), "the attended person"),
+    Route("vision/user", (VISION,), (BEHAVIOR, FACE, CONSOLE, OBSERVER), "the attended person"),
     Route("vision/preview", (VISION,), (OBSERVER,), "a JPEG of what vision sees"),
-    Route("perception/contact", (PERCEPTION,), (BEHAVIOR, OBSERVER), "contact on the torso"),
-    Route("perception/gesture", (PERCEPTION,), (BEHAVIOR, WORLD, OBSERVER), "the gesture felt"),
-    Route("behavior/state", (BEHAVIOR,), (WORLD, WIZARD, OBSERVER), "the hug state"),
-    Route("behavior/decision", (BEHAVIOR,), (WIZARD, OBSERVER), "each response and its draw"),
-    Route("behavior/say", (BEHAVIOR,), (WORLD, OBSERVER), "what the robot says"),
-    Route("behavior/wizard", (WIZARD,), (BEHAVIOR, OBSERVER), "the operator's requests"),
+    Route(
+        "perception/contact", (PERCEPTION,), (BEHAVIOR, CONSOLE, OBSERVER), "contact on the torso"
+    ),
+    Route(
+        "perception/gesture",
+        (PERCEPTION,),
+        (BEHAVIOR, WORLD, CONSOLE, OBSERVER),
+        "the gesture felt",
+    ),
+    Route("behavior/state", (BEHAVIOR,), (WORLD, WIZARD, CONSOLE, FACE, OBSERVER), "the hug state"),
+    Route(
+        "behavior/decision",
+        (BEHAVIOR,),
+        (WIZARD, CONSOLE, OBSERVER),
+        "each response and its draw",
+    ),
+    Route("behavior/say", (BEHAVIOR,), (WORLD, FACE, OBSERVER), "what the robot says"),
+    Route("behavior/wizard", (WIZARD, CONSOLE), (BEHAVIOR, OBSERVER), "the operator's requests"),
+    Route(
+        "behavior/wizard/reply",
+        (BEHAVIOR,),
+        (WIZARD, CONSOLE, OBSERVER),
+        "each request carried out or refused, and why",
+    ),
     Route("arms/command", (BEHAVIOR,), (ARMS_SERVICE, OBSERVER), "what the arms are to do"),
     Route("arms/state", (ARMS_SERVICE,), (OBSERVER,), "joint angles and torques"),
     Route("arms/event", (ARMS_SERVICE,), (BEHAVIOR, WORLD, OBSERVER), "accepted, refused, ..."),
@@ -105,7 +136,7 @@ ROUTES: tuple[Route, ...] = (
     Route("sim/truth", (WORLD, DRIVER, CAMERA), (WORLD, OBSERVER), "what really happened"),
     Route("heartbeat/behavior", (BEHAVIOR,), (ARMS_SERVICE, OBSERVER), "the arms' watchdog"),
     Route("heartbeat/perception", (PERCEPTION,), (BEHAVIOR, OBSERVER), "perception is working"),
-    *(Route(f"status/{s}", (s,), (BEHAVIOR, WORLD, OBSERVER), "health") for s in SERVICES),
+    *(Route(f"status/{s}", (s,), _status_readers(s), "health") for s in SERVICES),
     *(Route(f"alive/{s}", (s,), (EVERYONE,), "liveliness") for s in SERVICES),
 )
 """Every key of the robot, with its publishers and readers."""

@@ -93,6 +93,10 @@ class Keys:
         return self._k("behavior/wizard")
 
     @property
+    def behavior_wizard_reply(self) -> str:
+        return self._k("behavior/wizard/reply")
+
+    @property
     def behavior_say(self) -> str:
         return self._k("behavior/say")
 

@@ -278,6 +278,23 @@ class WizardRequest(Message):
 
 
 @_message
+class WizardReply(Message):
+    """The behavior's answer to one WizardRequest: carried out or refused, and why.
+
+    Every request is answered, so an operator (``huggiebot wizard``, ``huggiebot console``)
+    never has to guess; a release is always accepted."""
+
+    KIND = "wizard_reply"
+    seq: Seq
+    t: Time
+    request_seq: Annotated[int, Int()]
+    operator: Annotated[str, Text(64)]
+    action: Annotated[str, one_of(*WIZARD_ACTIONS)]
+    accepted: Annotated[bool, Bool()]
+    reason: Annotated[str, Text(256)]
+
+
+@_message
 class Speech(Message):
     KIND = "speech"
     seq: Seq

@@ -24,7 +24,9 @@ after a release or a fault, invites nobody until its personal space has been see
 Wizard-of-Oz mode (``BehaviorSettings.wizard``, the elicitation study's setup): gestures are
 still received but never answered by a draw; an operator's :class:`WizardTrigger` asks for the
 response instead, under the same safety rules (releases, re-grip guard, staleness, faults are
-unchanged). A request the machine cannot honour now yields :class:`Refused`, with the reason.
+unchanged). Every request is answered with one :class:`Answer`: carried out, or refused with the
+reason. An operator's release is carried out in any mode (autonomous too) and is never refused:
+when nothing is held the answer says so.
 
 Randomness: the generator state lives in the state value as ``(seed, draws)``; decision number
 n uses ``random.Random(f"{seed}:{n}")``, so a run is reproducible from the seed and every
@@ -372,15 +374,21 @@ class Decision:
 
 
 @dataclass(frozen=True)
-class Refused:
-    """A wizard request that was not carried out, and why (for the operator and the log)."""
+class Answer:
+    """The answer to one operator request (for the operator and the log): carried out or
+    refused, and why."""
 
     t: float
     action: WizardAction
-    reason: str
+    accepted: bool
+    reason: str = ""
 
 
-Command = ArmCommand | Say | StateChanged | Decision | Refused
+def _refuse(t: float, action: WizardAction, reason: str) -> Answer:
+    return Answer(t, action, False, reason)
+
+
+Command = ArmCommand | Say | StateChanged | Decision | Answer
 
 # ------------------------------------------------------------------------------------ state
 
@@ -924,25 +932,33 @@ def _on_hold(state: BehaviorState, t: float) -> Out:
 
 
 def _on_wizard(state: BehaviorState, ev: WizardTrigger) -> Out:
-    """Carry out an operator's request if it is safe now; otherwise say why not."""
+    """Carry out an operator's request if it is safe now; otherwise say why not. A release is
+    taken in any mode: the operator can always let the person go."""
+    state, out = _wizard_outcome(state, ev)
+    if not any(isinstance(c, Answer) for c in out):
+        out = [*out, Answer(ev.t, ev.action, True)]
+    return state, out
+
+
+def _wizard_outcome(state: BehaviorState, ev: WizardTrigger) -> Out:
     t, action = ev.t, ev.action
-    if not state.settings.wizard:
-        return state, [Refused(t, action, "wizard mode is off")]
     if action == "release":
         return _wizard_release(state, t)
+    if not state.settings.wizard:
+        return state, [_refuse(t, action, "wizard mode is off")]
     if action == "squeeze_stop":  # letting go of a squeeze is always safe
         return _wizard_squeeze_stop(state, t)
     if state.phase not in IN_HUG:
-        return state, [Refused(t, action, f"not in a hug (state {state.phase})")]
+        return state, [_refuse(t, action, f"not in a hug (state {state.phase})")]
     if state.contact_off_since is not None:
-        return state, [Refused(t, action, "the hands are off the back (maybe a re-grip)")]
+        return state, [_refuse(t, action, "the hands are off the back (maybe a re-grip)")]
     if state.ignore_until is not None:
         left = state.ignore_until - t
-        return state, [Refused(t, action, f"a gesture is running for {left:.1f} s more")]
+        return state, [_refuse(t, action, f"a gesture is running for {left:.1f} s more")]
     if action == "squeeze_start":
         return _wizard_squeeze_start(state, t)
     if action == SQUEEZE and state.phase is Phase.SQUEEZING:
-        return state, [Refused(t, action, "already squeezing")]
+        return state, [_refuse(t, action, "already squeezing")]
     chosen: Gesture = "rub" if action == "rub" else "pat" if action == "pat" else SQUEEZE
     state, decision = _wizard_decision(state, t, chosen)
     return _start_discrete(state, t, decision)
@@ -959,16 +975,19 @@ def _wizard_decision(
 
 
 def _wizard_release(state: BehaviorState, t: float) -> Out:
-    if state.phase in HOLDING or state.phase is Phase.RELEASING:
-        return _release(state, t, "wizard")
+    """Always carried out: an invitation ends, anything else gets the arms' release (which
+    ``_release`` sends in every phase, so arms believed open are told again)."""
     if state.phase is Phase.INVITING:
         return _end_invite(state, t, "wizard")
-    return state, [Refused(t, "release", f"nothing to release (state {state.phase})")]
+    held = state.phase in HOLDING or state.phase is Phase.RELEASING
+    note = "" if held else f"nothing was held (state {state.phase}); the arms are told to open"
+    state, out = _release(state, t, "wizard")
+    return state, [*out, Answer(t, "release", True, note)]
 
 
 def _wizard_squeeze_start(state: BehaviorState, t: float) -> Out:
     if state.phase is Phase.SQUEEZING:
-        return state, [Refused(t, "squeeze_start", "already squeezing")]
+        return state, [_refuse(t, "squeeze_start", "already squeezing")]
     state, decision = _wizard_decision(state, t, SQUEEZE)
     state, changed = _goto(state, Phase.SQUEEZING, t, "wizard:squeeze_start")
     return state, [decision, ArmCommand(t, "squeeze_start"), *changed]
@@ -976,7 +995,7 @@ def _wizard_squeeze_start(state: BehaviorState, t: float) -> Out:
 
 def _wizard_squeeze_stop(state: BehaviorState, t: float) -> Out:
     if state.phase is not Phase.SQUEEZING:
-        return state, [Refused(t, "squeeze_stop", "not squeezing")]
+        return state, [_refuse(t, "squeeze_stop", "not squeezing")]
     state, changed = _goto(state, Phase.HUGGING, t, "wizard:squeeze_stop")
     return state, [ArmCommand(t, "squeeze_stop"), *changed]
 

@@ -119,6 +119,19 @@ def speech_message(c: core.Say, seq: int) -> msg.Speech:
     return msg.Speech(seq=seq, t=c.t, text=c.text)
 
 
+def reply_message(c: core.Answer, seq: int, request: msg.WizardRequest | None) -> msg.WizardReply:
+    """The answer to ``request`` (the one the core was handling when it answered)."""
+    return msg.WizardReply(
+        seq=seq,
+        t=c.t,
+        request_seq=request.seq if request is not None else 0,
+        operator=request.operator if request is not None else "",
+        action=c.action,
+        accepted=c.accepted,
+        reason=c.reason,
+    )
+
+
 def state_message(c: core.StateChanged, seq: int) -> msg.BehaviorState:
     return msg.BehaviorState(seq=seq, t=c.t, state=c.state.value, reason=c.reason)
 

@@ -3,12 +3,15 @@
 The operator watches the hug and presses a key for the robot's response; each key publishes a
 WizardRequest on ``behavior/wizard``. The behavior service, started with ``--wizard``, turns it
 into the arm command under the usual safety rules and publishes a BehaviorDecision with mode
-"wizard"; a request it cannot honour now is refused, with the reason in its log. The console
+"wizard"; every request is answered on ``behavior/wizard/reply`` (carried out, or refused and
+why), and the console prints the answer. A release is carried out in any mode. The console
 prints the behavior's state changes and decisions as they happen, and holds the liveliness
 token ``alive/wizard`` (so a lab can list "wizard" among the behavior's needed services).
+``huggiebot console`` is the same, as a web page.
 
-``--send ACTION`` publishes one request and exits (for scripts and tests): 0 once it is on the
-bus with a behavior service listening, 1 if none listens within ``--timeout``.
+``--send ACTION`` publishes one request, waits for its answer and exits (for scripts and
+tests): 0 when it was carried out, 1 when it was refused (the reason on stderr), when no behavior
+listens or when no answer comes within ``--timeout``.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import contextlib
 import getpass
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -30,7 +34,13 @@ from common.bus import open_session
 from common.codec import DecodeError
 from common.config import Source
 from common.keys import Keys
-from common.messages import WIZARD_ACTIONS, BehaviorDecision, BehaviorState, WizardRequest
+from common.messages import (
+    WIZARD_ACTIONS,
+    BehaviorDecision,
+    BehaviorState,
+    WizardReply,
+    WizardRequest,
+)
 from common.runtime import ServiceSettings
 from services.behavior.core import IN_HUG
 
@@ -88,10 +98,13 @@ class Console:
         self.out = out
         self.keymap = Keymap()
         self.seq = 0
+        self.replies: dict[int, WizardReply] = {}  # our requests' answers, by number
+        self._answered = threading.Condition()
         self.pub = session.declare_publisher(keys.behavior_wizard)
         self.subs = [
             session.declare_subscriber(keys.behavior_state, self._on_state),
             session.declare_subscriber(keys.behavior_decision, self._on_decision),
+            session.declare_subscriber(keys.behavior_wizard_reply, self._on_reply),
         ]
 
     @property
@@ -126,7 +139,7 @@ class Console:
         return True
 
     def _note(self, action: str) -> str:
-        """Why the request will probably go nowhere (the behavior logs the real reason)."""
+        """Why the request will probably go nowhere (the behavior's own answer follows)."""
         if not self.listened:
             return "  (nobody listens: start 'huggiebot behavior --wizard')"
         phase = self.keymap.phase
@@ -150,6 +163,28 @@ class Console:
             m = BehaviorDecision.decode(sample.payload.to_bytes())
             self.out(f"  decision #{m.index} {m.mode}: {m.trigger} -> {m.chosen}")
 
+    def _on_reply(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(DecodeError):
+            m = WizardReply.decode(sample.payload.to_bytes())
+            if m.operator != self.operator or not 0 < m.request_seq <= self.seq:
+                return  # another operator's
+            with self._answered:
+                self.replies[m.request_seq] = m
+                self._answered.notify_all()
+            self.out(f"  {describe(m)}")
+
+    def wait_for_reply(self, seq: int, timeout_s: float) -> WizardReply | None:
+        with self._answered:
+            self._answered.wait_for(lambda: seq in self.replies, timeout_s)
+            return self.replies.get(seq)
+
+
+def describe(m: WizardReply) -> str:
+    """An answer as the operator reads it."""
+    if m.accepted:
+        return f"{m.action}: carried out" + (f" ({m.reason})" if m.reason else "")
+    return f"{m.action} refused: {m.reason}"
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
@@ -162,7 +197,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--timeout",
         type=float,
         default=5.0,
-        help="with --send: seconds to wait for a behavior service to listen (default 5)",
+        help="with --send: seconds to wait for a behavior service to listen, and again for "
+        "its answer (default 5)",
     )
 
 
@@ -202,8 +238,14 @@ def _send_once(console: Console, action: str, timeout_s: float) -> int:
         )
         return 1
     request = console.send(action)
-    time.sleep(_FLUSH_S)
     print(f"sent {request.action} (seq {request.seq}, operator {request.operator})")
+    reply = console.wait_for_reply(request.seq, timeout_s)
+    if reply is None:
+        print(f"huggiebot wizard: no answer within {timeout_s:g} s", file=sys.stderr)
+        return 1
+    if not reply.accepted:
+        print(f"huggiebot wizard: {describe(reply)}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -225,9 +225,7 @@ def watch(bus_port: int) -> Iterator[Watch]:
 def start_behavior(
     procs: Procs, *args: str, name: str = "behavior", env: dict[str, str] | None = None
 ) -> Proc:
-    proc = procs.huggiebot(
-        "behavior", "--seed", str(SEED), "--speak", "log", *args, name=name, env=env
-    )
+    proc = procs.huggiebot("behavior", "--seed", str(SEED), *args, name=name, env=env)
     proc.wait_for_output("every needed service is alive", timeout=15)
     return proc
 
@@ -254,7 +252,7 @@ def test_a_full_hug_from_invitation_to_release(procs: Procs, world: World, watch
     embrace = hug(world, watch)
     [speech] = wait_until(watch.say.snapshot, 2)
     assert speech.text == "Can I have a hug, please?"
-    behavior.wait_for_output(r"speech \(speak=log\): Can I have a hug, please\?", 2)
+    behavior.wait_for_output(r"speech: Can I have a hug, please\?", 2)
     assert embrace.params["height_m"] == pytest.approx(sum(HEIGHTS) / len(HEIGHTS))
 
     world.label = "rub"
@@ -344,6 +342,9 @@ def test_wizard_mode_answers_the_operator_not_the_draw(
     behavior = start_behavior(procs, "--wizard")
     world.wizard("pat")  # nobody to hug yet
     behavior.wait_for_output("wizard request pat refused: not in a hug", 5)
+    refused = procs.huggiebot("wizard", "--send", "squeeze", name="wizard-refused")
+    assert refused.wait(timeout=15) == 1  # the answer comes back to the operator
+    assert "squeeze refused: not in a hug (state" in refused.stderr()
     hug(world, watch)
     world.label = "rub"
     behavior.wait_for_output("gesture detected: rub", 3)

@@ -49,7 +49,7 @@ def test_who_may_move_the_arms() -> None:
         assert putters(KEYS.driver_command(arm)) == {"arms"}
         assert putters(KEYS.driver_feedback(arm)) == {"arms-sim"}
     assert putters(KEYS.chest_sample) == putters(KEYS.chest_status) == {"sensor"}
-    assert putters(KEYS.behavior_wizard) == {"wizard"}
+    assert putters(KEYS.behavior_wizard) == {"wizard", "console"}
     assert not access.may_put("behavior", ROBOT, "huggiebot/other-robot/arms/command")
     assert not access.may_put("observer", ROBOT, KEYS.arms_command)
 

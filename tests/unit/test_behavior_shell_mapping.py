@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import logging
 import math
-import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -25,7 +23,6 @@ from services.behavior.shell import (
     core_settings,
     prepare,
 )
-from services.behavior.speech import Speaker, SpeechError
 
 PAPER = eq3.load_model()
 
@@ -309,7 +306,7 @@ def test_defaults_are_the_cores_defaults_with_the_papers_model() -> None:
     assert core_settings(s) == core.BehaviorSettings()
     assert build_model(s) == PAPER
     assert s.needed == ("perception", "vision", "arms")
-    assert s.speak == "auto" and not s.wizard and s.tick_hz >= 10
+    assert not s.wizard and s.tick_hz >= 10
 
 
 def test_paper_mode_is_huggiebot_3_exactly_unless_overridden() -> None:
@@ -386,7 +383,7 @@ def test_settings_come_from_the_environment() -> None:
     ("over", "needle"),
     [
         ({"tick_hz": "2"}, "--tick-hz"),
-        ({"speak": "loud"}, "auto, espeak, log"),
+        ({"wizard": "maybe"}, "true or false"),
         ({"needed": "Perception!"}, "service name"),
         ({"regrip_guard_s": "-1"}, "--regrip-guard-s"),
         ({"seed": "x"}, "integer"),
@@ -443,68 +440,6 @@ def test_table_command_refuses_a_bad_file(
     bad.write_text("{not json")
     assert main(["behavior", "table", "--ratings", str(bad)]) == 2
     assert "bad.json" in capsys.readouterr().err
-
-
-# ------------------------------------------------------------------------------------- speech
-
-
-class FakeProc:
-    def __init__(self) -> None:
-        self.done = False
-
-    def poll(self) -> int | None:
-        return 0 if self.done else None
-
-
-def test_without_espeak_the_text_is_logged(caplog: pytest.LogCaptureFixture) -> None:
-    speaker = Speaker("auto", which=lambda _: None)
-    with caplog.at_level(logging.INFO):
-        speaker.say("Can I have a hug, please?")
-    assert "speech (no espeak-ng installed): Can I have a hug, please?" in caplog.text
-    assert not speaker.aloud
-
-
-def test_log_mode_never_looks_for_espeak(caplog: pytest.LogCaptureFixture) -> None:
-    speaker = Speaker("log", which=lambda _: "/usr/bin/espeak-ng")
-    with caplog.at_level(logging.INFO):
-        speaker.say("hello")
-    assert "speech (speak=log): hello" in caplog.text
-
-
-def test_espeak_is_started_and_never_waited_for() -> None:
-    started: list[list[str]] = []
-    procs: list[FakeProc] = []
-
-    def spawn(argv: list[str]) -> subprocess.Popen[bytes]:
-        started.append(argv)
-        procs.append(FakeProc())
-        return procs[-1]  # type: ignore[return-value]
-
-    speaker = Speaker("auto", which=lambda _: "/usr/bin/espeak-ng", spawn=spawn)
-    speaker.say("Can I have a hug, please?")
-    speaker.say("again")
-    assert started == [
-        ["/usr/bin/espeak-ng", "--", "Can I have a hug, please?"],
-        ["/usr/bin/espeak-ng", "--", "again"],
-    ]
-    procs[0].done = True
-    speaker.say("third")  # the finished one is reaped, the running ones kept
-    assert len(speaker._running) == 2
-
-
-def test_espeak_demanded_but_missing_fails_at_start() -> None:
-    with pytest.raises(SpeechError, match="espeak-ng is not on PATH"):
-        Speaker("espeak", which=lambda _: None)
-
-
-def test_a_failing_espeak_falls_back_to_the_log(caplog: pytest.LogCaptureFixture) -> None:
-    def spawn(argv: list[str]) -> subprocess.Popen[bytes]:
-        raise OSError("exec format error")
-
-    speaker = Speaker("auto", which=lambda _: "/bin/espeak-ng", spawn=spawn)
-    with caplog.at_level(logging.INFO):
-        speaker.say("hi")
-    assert "espeak-ng failed" in caplog.text and "hi" in caplog.text
 
 
 # ------------------------------------------------------------------ the shell, without a bus
@@ -578,11 +513,10 @@ class Clock:
 
 def _shell(wizard: bool = False) -> tuple[BehaviorShell, FakeService, Clock]:
     service, clock = FakeService(), Clock()
-    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), speak="log", wizard=wizard))
+    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), wizard=wizard))
     shell = BehaviorShell(
         service,  # type: ignore[arg-type]
         prepared,
-        Speaker("log"),
         mono=clock,
         wall=lambda: 1_700_000_000.0 + clock.mono,
         run_id="abc123",
@@ -607,6 +541,7 @@ def test_what_keeps_a_person_safe_is_critical() -> None:
     assert service.watchers == [True]
     assert [(period, crit) for period, _, crit in service.timers] == [(0.05, True)]
     assert service.publishers[k.arms_command].critical
+    assert service.publishers[k.behavior_wizard_reply].critical
     assert service.publishers[k.heartbeat("behavior")].critical
     assert service.safe_actions == [shell.safe_release]
 
@@ -638,6 +573,23 @@ def _service_status(service: str, t: float) -> msg.ServiceStatus:
         handler_errors=0,
         detail={},
     )
+
+
+@pytest.mark.parametrize("wizard", [True, False])
+def test_every_operator_request_is_answered_on_the_bus(wizard: bool) -> None:
+    shell, service, _ = _shell(wizard=wizard)
+    handler, _ = service.subscriptions[service.keys.behavior_wizard]
+    replies = service.publishers[service.keys.behavior_wizard_reply].sent
+    arms = service.publishers[service.keys.arms_command].sent
+    for seq, action in enumerate(("rub", "release"), start=7):
+        handler(msg.WizardRequest(seq=seq, t=1_700_000_000.5, action=action, operator="ana"), "")
+    rub, release = replies
+    assert (rub.request_seq, rub.operator, rub.action, rub.accepted) == (7, "ana", "rub", False)
+    assert rub.reason == ("not in a hug (state idle)" if wizard else "wizard mode is off")
+    assert (release.request_seq, release.action, release.accepted) == (8, "release", True)
+    assert "nothing was held" in release.reason
+    assert [m.kind for m in arms] == ["release"]  # taken in either mode
+    assert shell.request is None
 
 
 def test_statuses_of_hold_needs_reach_the_core_and_our_own_is_skipped() -> None:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from services.behavior import eq3
 from services.behavior.core import (
     WIZARD_ACTIONS,
+    Answer,
     ArmCommand,
     ArmEvent,
     BehaviorSettings,
@@ -22,7 +23,6 @@ from services.behavior.core import (
     Event,
     GestureDetected,
     Phase,
-    Refused,
     ServiceLost,
     Tick,
     WizardAction,
@@ -40,6 +40,7 @@ from tests.unit.test_behavior_core import (
     detections,
     feed,
     phases,
+    reach,
     released,
 )
 
@@ -58,8 +59,12 @@ def ask(
     return step(state, WizardTrigger(t, action, "ana"))
 
 
-def refusals(cmds: Sequence[Command]) -> list[Refused]:
-    return [c for c in cmds if isinstance(c, Refused)]
+def answers(cmds: Sequence[Command]) -> list[Answer]:
+    return [c for c in cmds if isinstance(c, Answer)]
+
+
+def refusals(cmds: Sequence[Command]) -> list[Answer]:
+    return [c for c in answers(cmds) if not c.accepted]
 
 
 # -------------------------------------------------------------------------- no automatic answers
@@ -191,12 +196,46 @@ def test_an_operators_release_is_resent_until_the_arms_answer() -> None:
     assert state.phase is Phase.IDLE
 
 
-def test_release_request_lowers_an_invitation_and_is_refused_when_idle() -> None:
+def test_release_request_lowers_an_invitation_and_is_still_carried_out_when_idle() -> None:
     state, _ = feed(initial_state(PAPER, WIZ), SCRIPT[Phase.INVITING])
     state, cmds = ask(state, 3.0, "release")
     assert [c.kind for c in arm(cmds)] == ["rest"] and state.phase is Phase.IDLE
     _, cmds = ask(state, 3.5, "release")
-    assert "nothing to release" in refusals(cmds)[0].reason
+    [a] = answers(cmds)
+    assert a.accepted and "nothing was held" in a.reason
+    assert [c.kind for c in arm(cmds)] == ["release"]  # the arms are told to open anyway
+
+
+@pytest.mark.parametrize("wizard", [True, False])
+@pytest.mark.parametrize("phase", list(Phase))
+def test_an_operators_release_is_accepted_in_every_phase_and_mode(
+    phase: Phase, wizard: bool
+) -> None:
+    operator_made = {Phase.ROBOT_GESTURE: "rub", Phase.SQUEEZING: "squeeze_start"}
+    if wizard and phase in operator_made:  # no automatic answers: the operator starts them
+        state, _ = ask(wizard_hug(), HUG_T + 0.2, operator_made[phase])
+    else:
+        state = reach(phase, replace(WIZ, wizard=wizard))
+    assert state.phase is phase
+    after, cmds = ask(state, state.since + 0.5, "release")
+    [a] = answers(cmds)
+    assert a.accepted and a.action == "release"
+    assert [c.kind for c in arm(cmds)] in (["release"], ["rest"])
+    assert after.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
+
+
+@pytest.mark.parametrize("action", WIZARD_ACTIONS)
+@pytest.mark.parametrize("phase", [Phase.IDLE, Phase.HUGGING, Phase.SQUEEZING])
+def test_every_request_gets_exactly_one_answer(phase: Phase, action: WizardAction) -> None:
+    state = wizard_hug()
+    if phase is Phase.IDLE:
+        state, _ = feed(initial_state(PAPER, WIZ), SCRIPT[Phase.IDLE])
+    elif phase is Phase.SQUEEZING:
+        state, _ = ask(state, HUG_T + 0.5, "squeeze_start")
+    _, cmds = ask(state, state.since + 1.0, action)
+    [a] = answers(cmds)
+    assert a.action == action
+    assert a.accepted == bool(arm(cmds))  # carried out exactly when something is sent
 
 
 @pytest.mark.parametrize("action", ["rub", "squeeze_start"])

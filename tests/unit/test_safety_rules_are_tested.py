@@ -27,6 +27,7 @@ from tests.unit import (
     test_arms_plausibility,
     test_arms_release,
     test_behavior_core,
+    test_behavior_wizard,
     test_runtime_hardening,
 )
 from tests.unit.test_runtime_hardening import fake  # noqa: F401 (the fixture, for the runtime rules)
@@ -137,6 +138,15 @@ def _everyone_publishes(_real: Callable[..., Any]) -> Callable[..., Any]:
     return lambda _identity: [r.key for r in access.ROUTES]
 
 
+def _release_only_in_wizard_mode(real: Callable[..., Any]) -> Callable[..., Any]:
+    def outcome(state: behavior.BehaviorState, ev: behavior.WizardTrigger) -> Any:
+        if ev.action == "release" and not state.settings.wizard:
+            return state, [behavior.Answer(ev.t, ev.action, False, "wizard mode is off")]
+        return real(state, ev)
+
+    return outcome
+
+
 C, R, P = test_arms_core, test_arms_release, test_arms_plausibility
 G = test_arms_admission
 B = test_behavior_core
@@ -244,6 +254,19 @@ RULES = [
         "_resend_release",
         _no_timer,
         (B.test_a_release_nobody_answers_faults_loudly_and_keeps_releasing,),
+    ),
+    Rule(
+        "an operator's release is taken in any mode",
+        behavior,
+        "_wizard_outcome",
+        _release_only_in_wizard_mode,
+        (
+            lambda: (
+                test_behavior_wizard.test_an_operators_release_is_accepted_in_every_phase_and_mode(
+                    B.Phase.HUGGING, False
+                )
+            ),
+        ),
     ),
     Rule(
         "closing has a timeout",
