@@ -35,6 +35,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("services.perception.evaluate", "run the live classifier over recordings"),
     "behavior": ("services.behavior.shell", "the hug state machine and Eq. 3 responses ('table')"),
     "wizard": ("services.behavior.wizard", "Wizard-of-Oz operator console: trigger the responses"),
+    "console": (
+        "services.console.shell",
+        "the operator's web page: live hug, Wizard-of-Oz buttons",
+    ),
+    "face": ("services.face.shell", "the robot's face as a web page, and its voice"),
     "vision": ("services.vision.shell", "find the user in depth: distance, height, approach"),
     "camera-sim": ("sim.camera.publish", "publish a simulated camera scenario on camera/depth"),
     "arms": ("services.arms.shell", "the JACO hug controller: arm commands in, joint velocities"),
@@ -135,15 +140,45 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+# an importable package → the extra of pyproject.toml that brings it
+EXTRA_OF: dict[str, str] = {
+    "aiohttp": "face",  # and console
+    "serial": "sensor",
+    "onnxruntime": "perception",
+    "onnx": "perception",
+    "cv2": "vision",
+    "pyrealsense2": "realsense",
+    "mujoco": "sim",
+    "sklearn": "train",
+    "skl2onnx": "train",
+    "mcap": "record",
+    "rerun": "view",
+    "cryptography": "security",
+    "matplotlib": "plots",
+}
+
+
+def missing_package(command: str | None, exc: ModuleNotFoundError) -> str:
+    """What to install when a command's dependency is not there."""
+    name = (exc.name or "?").split(".")[0]
+    extra = EXTRA_OF.get(name)
+    hint = f"; install the '{extra}' extra (uv sync --extra ...)" if extra else ""
+    return f"huggiebot {command}: the Python package {name!r} is not installed{hint}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(only=command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
-    module: Any = importlib.import_module(args._module)
+    try:
+        parser = build_parser(only=command if command in COMMANDS else None)
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 0
+        module: Any = importlib.import_module(args._module)
+    except ModuleNotFoundError as exc:
+        print(missing_package(command, exc), file=sys.stderr)
+        return 2
     try:
         return int(module.run(args, source_from(args)))
     except ConfigError as exc:

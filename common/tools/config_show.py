@@ -23,6 +23,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("behavior", "services.behavior.shell:BehaviorServiceSettings"),
     ("vision", "services.vision.settings:VisionSettings"),
     ("arms", "services.arms.settings:ArmsSettings"),
+    ("face", "services.face.shell:FaceSettings"),
+    ("console", "services.console.shell:ConsoleSettings"),
 ]
 
 

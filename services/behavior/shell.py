@@ -1,10 +1,12 @@
 """``huggiebot behavior``: the hug state machine (``core``) on the bus.
 
 The shell subscribes to what the behavior needs (vision/user, perception/contact and
-perception/gesture, arms/event, chest/status, every service's status/*, and behavior/wizard in
-Wizard-of-Oz mode), turns each message into a core event (``mapping``), runs the core and
-publishes what it returns: ArmCommands, BehaviorState on every change, a BehaviorDecision for
-every decision and Speech (also spoken aloud, ``speech``). It watches the needed services'
+perception/gesture, arms/event, chest/status, every service's status/*, and the operator's
+requests on behavior/wizard), turns each message into a core event (``mapping``), runs the core
+and publishes what it returns: ArmCommands, BehaviorState on every change, a BehaviorDecision
+for every decision, Speech (spoken by ``huggiebot face``, which owns the voice so that the
+mouth moves with the sound) and a WizardReply for every operator request (a release is taken
+in any mode; the other requests only in Wizard-of-Oz mode). It watches the needed services'
 liveliness tokens: all alive → ServicesReady; one gone → ServiceLost, and the core releases
 into a safe fault.
 
@@ -30,7 +32,7 @@ import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Final, Literal
+from typing import Any, Final
 
 from common import logs
 from common import messages as msg
@@ -39,7 +41,6 @@ from common.fields import Scalar
 from common.keys import check_service_name
 from common.runtime import Service, ServiceSettings
 from services.behavior import core, eq3, mapping
-from services.behavior.speech import Speaker, SpeakMode, SpeechError
 
 log = logging.getLogger("huggiebot.behavior")
 
@@ -114,9 +115,6 @@ class BehaviorServiceSettings:
         check=check_service_name,
     )
     tick_hz: float = setting(20.0, "rate of the core's timer ticks", lo=10.0, hi=1000.0)
-    speak: Literal["auto", "espeak", "log"] = setting(
-        "auto", "speech: espeak-ng if installed (auto), espeak-ng or fail, or only the log"
-    )
     wizard: bool = setting(
         False, "Wizard-of-Oz: no automatic responses; an operator triggers them (huggiebot wizard)"
     )
@@ -132,7 +130,6 @@ class Prepared:
     seed: int
     needed: tuple[str, ...]
     tick_hz: float
-    speak: SpeakMode
 
 
 def build_model(s: BehaviorServiceSettings) -> eq3.ResponseModel:
@@ -186,18 +183,16 @@ def prepare(s: BehaviorServiceSettings) -> Prepared:
         seed=secrets.randbits(32) if s.seed is None else s.seed,
         needed=s.needed,
         tick_hz=s.tick_hz,
-        speak=s.speak,
     )
 
 
 class BehaviorShell:
-    """Wires the bus, the core, the clock and the speaker together."""
+    """Wires the bus, the core and the clock together."""
 
     def __init__(
         self,
         service: Service,
         prepared: Prepared,
-        speaker: Speaker,
         *,
         mono: Callable[[], float] = time.monotonic,
         wall: Callable[[], float] = time.time,
@@ -205,7 +200,6 @@ class BehaviorShell:
     ) -> None:
         self.service = service
         self.prepared = prepared
-        self.speaker = speaker
         self.mono = mono
         self.wall = wall
         self.run = run_id or secrets.token_hex(3)
@@ -243,6 +237,8 @@ class BehaviorShell:
         self.states = service.publisher(k.behavior_state, msg.BehaviorState)
         self.decision_pub = service.publisher(k.behavior_decision, msg.BehaviorDecision)
         self.say = service.publisher(k.behavior_say, msg.Speech)
+        self.replies = service.publisher(k.behavior_wizard_reply, msg.WizardReply, critical=True)
+        self.request: msg.WizardRequest | None = None  # the one being handled, for its reply
         service.subscribe(k.vision_user, msg.UserObservation, self.on_user)
         service.subscribe(k.perception_contact, msg.ContactEvent, self.on_contact, critical=True)
         service.subscribe(k.perception_gesture, msg.GestureEstimate, self.on_gesture, critical=True)
@@ -252,8 +248,7 @@ class BehaviorShell:
         service.subscribe(
             k.heartbeat("perception"), msg.Heartbeat, self.on_heartbeat, critical=True
         )
-        if self.wizard:
-            service.subscribe(k.behavior_wizard, msg.WizardRequest, self.on_wizard, critical=True)
+        service.subscribe(k.behavior_wizard, msg.WizardRequest, self.on_wizard, critical=True)
         service.watch_alive(self.on_alive, critical=True)
         service.every(1.0 / self.prepared.tick_hz, self.tick, critical=True)
         service.on_failure(self.safe_release)
@@ -297,7 +292,21 @@ class BehaviorShell:
     def on_wizard(self, m: msg.WizardRequest, _key: str) -> None:
         t = self._observe(m)
         log.info("wizard request %s from %s", m.action, m.operator or "?")
-        self.feed(_at(mapping.wizard_event(m), t))
+        self.request = m
+        try:
+            self.feed(_at(mapping.wizard_event(m), t))
+        finally:
+            self.request = None
+
+    def answer(self, c: core.Answer) -> None:
+        """The operator's reply: what became of their request, and why."""
+        m = self.request
+        reply = mapping.reply_message(c, self.replies.next_seq(), m)
+        self.replies.put(reply)
+        if c.accepted:
+            log.info("wizard request %s carried out%s", c.action, f": {c.reason}" * bool(c.reason))
+        else:
+            log.warning("wizard request %s refused: %s", c.action, c.reason)
 
     def on_chest_status(self, m: msg.SensorStatus, _key: str) -> None:
         t = self._observe(m)
@@ -444,14 +453,14 @@ class BehaviorShell:
                 self.send_arm(c)
             case core.Say():
                 self.say.put(mapping.speech_message(c, self.say.next_seq()))
-                self.speaker.say(c.text)
+                log.info("speech: %s", c.text)
             case core.StateChanged():
                 self.states.put(mapping.state_message(c, self.states.next_seq()))
                 log.log(_state_level(c), "state %s (%s)", c.state, c.reason)
             case core.Decision():
                 self.send_decision(c)
-            case core.Refused():
-                log.warning("wizard request %s refused: %s", c.action, c.reason)
+            case core.Answer():
+                self.answer(c)
 
     def send_arm(self, c: core.ArmCommand) -> None:
         m = mapping.arm_command_message(c, self.arms.next_seq(), self.run)
@@ -542,7 +551,6 @@ _OPTIONS = {
     ),
     "--hold-needs": ("hold_needs", "comma-separated services whose status must keep coming"),
     "--tick-hz": ("tick_hz", "timer tick rate, Hz"),
-    "--speak": ("speak", "auto, espeak or log"),
 }
 _FLAGS = {
     "--paper": ("paper_mode", "HuggieBot 3.0 as published (the safety rules stay on)"),
@@ -578,13 +586,9 @@ def run(args: argparse.Namespace, source: Source) -> int:
         return 0
     service_settings = ServiceSettings.load(source)
     prepared = prepare(settings)
-    try:
-        speaker = Speaker(prepared.speak)
-    except SpeechError as exc:
-        raise ConfigError(str(exc)) from None
     logs.setup("behavior", service_settings.log)
     service = Service("behavior", service_settings)
-    shell = BehaviorShell(service, prepared, speaker)
+    shell = BehaviorShell(service, prepared)
 
     def let_go_on_signals() -> None:
         """Replace the runtime's stop-at-once handlers (installed by ``run``, together with
