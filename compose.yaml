@@ -7,6 +7,7 @@
 #   docker-compose --profile robot up -d            # on the robot: chest board and RealSense
 #   docker-compose --profile replay up -d           # a recording stands in for sensor and vision
 #   docker-compose --profile sim --profile record up -d   # ...and record the bus
+#   docker-compose --profile sim --profile pages up -d    # ...with the face and the console
 #
 # With no profile only the certificates and the router start. The bus settings below come
 # from the shell's environment or a .env file beside this one; every other setting
@@ -94,6 +95,22 @@ x-vision-image: &vision-image
       EXTRAS: vision,realsense
       APT_PACKAGES: libusb-1.0-0
 
+x-face-image: &face-image # the face (with the voice's Debian packages) and the console
+  image: huggiebot-face:${HUGGIEBOT_TAG:-latest}
+  build:
+    <<: *build
+    args:
+      <<: *build-args
+      EXTRAS: face,console
+      APT_PACKAGES: espeak-ng alsa-utils
+
+x-face: &face
+  <<: [*service, *face-image]
+  command: ["face"]
+  environment:
+    <<: *bus
+    HEALTHCHECK_SERVICE: face
+
 services:
   # --- always: the certificates and the router ----------------------------------------------
   certs: # development certificates, made once (existing ones are kept); the CA's key stays
@@ -147,6 +164,27 @@ services:
     environment:
       <<: *bus
       HEALTHCHECK_SERVICE: arms
+
+  # --- the pages: the robot's face and voice, and the operator's console (docs/face-and-console.md)
+  face: # on the robot: http://127.0.0.1:8470/ for its screen's kiosk browser; the voice on ALSA
+    <<: *face
+    profiles: [robot]
+    devices: ["/dev/snd:/dev/snd"]
+    group_add: [audio]
+
+  face-sim: # the same face, with no sound card needed (speaks silently if there is none); add
+    # '--profile pages' to sim or replay (left out by default: on a 2-core machine the simulated
+    # world, the MuJoCo arms and every service already share the cores)
+    <<: *face
+    profiles: [pages]
+
+  console: # the operator's page at http://127.0.0.1:8471/ (another address needs a token)
+    <<: [*service, *face-image]
+    profiles: [robot, pages]
+    command: ["console"]
+    environment:
+      <<: *bus
+      HEALTHCHECK_SERVICE: console
 
   # --- robot: the hardware --------------------------------------------------------------------
   # The arm driver (identity arms-sim, keys driver/arms/*) is where a Kinova JACO bridge goes:

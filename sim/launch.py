@@ -4,7 +4,8 @@ The simulated world stands where the hardware stands: a fake chest board on a ps
 (the touch model), a depth camera on camera/depth (simulated people), two JACO arms in MuJoCo
 serving the arm driver keys (``huggiebot arms-sim``), and visitors who walk in, are invited,
 hug and leave (``sim/world.py``). The real services run unchanged against it as separate
-processes: sensor, perception, vision, behavior, arms. The launcher supervises them
+processes: sensor, perception, vision, behavior, arms, and the face with the robot's voice
+(``huggiebot face``; ``--console`` adds the operator's web page). The launcher supervises them
 (restarting one that dies, as compose would), prints a summary line every few seconds, and
 stops everything cleanly on Ctrl-C or after ``--duration``. With ``--world-only`` it runs the
 world alone, starting no service and needing no model, for a deployment whose services run in
@@ -24,6 +25,7 @@ import dataclasses
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -65,6 +67,7 @@ TOUCH_REFRESH_S = 1.0  # the current touch truth again, for a listener who joine
 RECORDER_STOP_S = 30.0  # time for the recorder to write what it holds and finish the file
 RESTING_PA = 100_800.0  # the untouched chamber: room pressure plus its inflation
 WORLD_ONLY_LISTEN: Address = ("127.0.0.1", 7710)  # where --world-only serves the chest board
+FACE_PORT, CONSOLE_PORT = 8470, 8471  # the pages' ports, or the next free ones
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -109,6 +112,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
         f"--world-only: {WORLD_ONLY_LISTEN[0]}:{WORLD_ONLY_LISTEN[1]}, else a pty",
     )
     parser.add_argument(
+        "--no-face",
+        dest="face",
+        action="store_false",
+        help="do not start the face (its web page and the robot's voice, 'huggiebot face')",
+    )
+    parser.add_argument(
+        "--console",
+        action="store_true",
+        help="also start the operator's web page ('huggiebot console'); release works from it "
+        "in any mode",
+    )
+    parser.add_argument(
         "--secure",
         action="store_true",
         help="the secure bus: a router with mutual TLS and the access table (huggiebot config "
@@ -121,6 +136,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="record the whole bus to FILE.mcap ('huggiebot record -o FILE'), started first and "
         "stopped last so the file is complete; 'huggiebot export FILE OUT/' makes it a corpus",
     )
+
+
+def page_port(preferred: int, tries: int = 20) -> int:
+    """``preferred`` if nobody listens on it on loopback, else the next free port after it
+    (another simulation may be running)."""
+    for port in range(preferred, preferred + tries):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise ConfigError(f"no free port for a web page in {preferred}-{preferred + tries - 1}")
 
 
 def board_address(text: str) -> Address:
@@ -366,6 +394,12 @@ def run(args: argparse.Namespace, source: Source) -> int:
             ("arms", ["arms"]),
             ("behavior", ["behavior"]),
         ]
+        pages = [("face", FACE_PORT, args.face), ("console", CONSOLE_PORT, args.console)]
+        for name, preferred, wanted_page in pages:
+            if wanted_page:
+                address = f"127.0.0.1:{page_port(preferred)}"
+                wanted.append((name, [name, "--http", address]))
+                log.info("%s page: http://%s/", name, address)
     if settings.bus.secure:
         wanted.insert(0, ("router", ["router"]))
     children = [Child(name, [*cli, *argv], env, workdir / f"{name}.log") for name, argv in wanted]

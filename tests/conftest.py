@@ -77,6 +77,7 @@ def simulated_hug(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path)
             str(model),
             "--record",
             str(recording),
+            "--console",
             name="sim",
         )
         code = sim.wait(timeout=180)

@@ -53,8 +53,8 @@ pytestmark = [pytest.mark.docker, pytest.mark.timeout(1500)]
 
 KEYS = Keys("huggie")
 PROJECT = f"huggiebot-test-{os.getpid()}"
-PROFILES = ("robot", "sim", "replay", "record")
-IMAGES = ("core", "sensor", "perception", "vision", "sim", "tools")
+PROFILES = ("robot", "sim", "replay", "record", "pages")
+IMAGES = ("core", "sensor", "perception", "vision", "sim", "tools", "face")
 FREE_BOUND_S = 3.0
 """The fail-open suite's bound for "freed at once" on a loaded machine (tests/integration)."""
 HEALTHY_S = 300.0
@@ -171,6 +171,8 @@ def test_every_profile_validates(stack: Stack) -> None:
         stack.compose(*(["--profile", profile] if profile else []), "config", "--quiet")
     services = stack.compose("--profile", "sim", "config", "--services").split()
     assert {"router", "world", "sensor-sim", "perception-sim", "behavior", "arms"} <= set(services)
+    pages = stack.compose("--profile", "sim", "--profile", "pages", "config", "--services")
+    assert {"face-sim", "console"} <= set(pages.split())
 
 
 def test_the_images_build_from_the_lock_file_and_run_as_a_user(stack: Stack) -> None:
@@ -194,6 +196,10 @@ def test_the_images_build_from_the_lock_file_and_run_as_a_user(stack: Stack) -> 
         network_mode="host",
     )
     assert vision.decode().strip() == "ok"
+    espeak = stack.client.containers.run(
+        "huggiebot-face:latest", entrypoint=["espeak-ng", "--version"], remove=True
+    )
+    assert b"eSpeak NG" in espeak, espeak
 
 
 @pytest.fixture(scope="module")

@@ -137,6 +137,7 @@ class SimRig(WorldWatch):
             str(model),
             "--summary-every",
             "5",
+            "--no-face",
             name="sim",
             env={"HUGGIEBOT_FAULT_INJECTION": "1"},
         )

@@ -57,6 +57,12 @@ def behavior(bus_port: int) -> Iterator[Behavior]:
         stand_in.stop.set()
 
 
+MOVE_S = 30.0
+"""A whole movement (rest → invitation, closing, back to rest) takes a few seconds of simulated
+time; on a loaded 2-core machine MuJoCo falls behind the wall clock, so the waits are generous.
+How fast the arms move is measured in benchmarks/arms_bench.py, never here."""
+
+
 def event(probe: Probe[ArmEvent], kind: str, cmd_id: str, timeout: float) -> ArmEvent:
     def found() -> ArmEvent | None:
         return next(
@@ -86,12 +92,12 @@ def test_the_arms_service_hugs_the_simulated_person_over_the_bus(
         assert 85 <= rate <= 110, rate
 
         behavior.send("invite", "i1")
-        event(events, "invite_reached", "i1", timeout=10)
+        event(events, "invite_reached", "i1", timeout=MOVE_S)
         behavior.send("embrace", "e1", height_m=1.70)
-        closed = event(events, "closed", "e1", timeout=10)
+        closed = event(events, "closed", "e1", timeout=MOVE_S)
         assert all(v for k, v in closed.detail.items() if k.endswith("_stopped"))
         assert states.snapshot()[-1].phase == "embraced"
-        touch = wait_until(lambda: [m for m in truth.snapshot()[-3:] if m.fields["touches"]], 2)
+        touch = wait_until(lambda: [m for m in truth.snapshot()[-3:] if m.fields["touches"]], 5)
         assert 0 < float(touch[-1].fields["max_depth_m"] or 0) < 0.05
 
         behavior.send("gesture", "g1", gesture="hug")
@@ -116,11 +122,11 @@ def test_the_arms_service_hugs_the_simulated_person_over_the_bus(
         assert "wait until the arms are open" in str(
             event(events, "refused", "i-early", timeout=2).detail["reason"]
         )
-        event(events, "at_rest", "e1", timeout=15)
+        event(events, "at_rest", "e1", timeout=MOVE_S)
         behavior.send("invite", "i2")
-        event(events, "invite_reached", "i2", timeout=15)
+        event(events, "invite_reached", "i2", timeout=MOVE_S)
         behavior.send("embrace", "e2", height_m=1.70)
-        event(events, "closed", "e2", timeout=10)
+        event(events, "closed", "e2", timeout=MOVE_S)
         behavior.vanish()
         gone = event(events, "released", "e2", timeout=3)
         assert gone.detail["reason"] == "watchdog"

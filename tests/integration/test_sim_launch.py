@@ -31,7 +31,7 @@ def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
     assert "robot: closing" in sim.stdout or "robot: embraced" in sim.stdout
     assert "Traceback" not in err
     assert "secure bus: mutual TLS" in err
-    everyone = "up: arms,arms-sim,behavior,perception,router,sensor,sim,vision"
+    everyone = "up: arms,arms-sim,behavior,console,face,perception,router,sensor,sim,vision"
     assert everyone in sim.stdout, sim.stdout[-2000:]
     logs = re.search(r"logs kept in (\S+)", err)
     assert logs, err[-2000:]
@@ -39,3 +39,5 @@ def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
         text = log.read_text()
         assert "mutual TLS as" in text or log.stem == "router", log
         assert "not among" not in text and "Traceback" not in text, (log, text[-2000:])
+    face = (Path(logs.group(1)) / "face.log").read_text()  # it heard behavior on the router
+    assert re.search(r"speech( \([^)]*\))?: Can I have a hug, please\?", face), face[-2000:]
