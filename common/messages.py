@@ -14,6 +14,7 @@ timers run on ``t``, so a replay at any speed gives the same decisions.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import typing
 from typing import Annotated, Any, ClassVar, Literal, Self, dataclass_transform
 
@@ -302,16 +303,21 @@ class Speech(Message):
     text: Annotated[str, Text(500)]
 
 
-ARM_COMMAND_KINDS = (
-    "rest",
-    "invite",
-    "embrace",
-    "gesture",
-    "squeeze_start",
-    "squeeze_stop",
-    "release",
-    "estop",
-)
+class ArmCommandKind(enum.StrEnum):
+    """What an ArmCommand asks for: the one list that behavior sends from and the arms carry
+    out (services/arms dispatches on it; a kind without a handler fails its unit test)."""
+
+    REST = "rest"
+    INVITE = "invite"
+    EMBRACE = "embrace"
+    GESTURE = "gesture"
+    SQUEEZE_START = "squeeze_start"
+    SQUEEZE_STOP = "squeeze_stop"
+    RELEASE = "release"
+    ESTOP = "estop"
+
+
+ARM_COMMAND_KINDS: tuple[str, ...] = tuple(k.value for k in ArmCommandKind)
 ArmEventKind = Literal[
     "accepted",
     "refused",
@@ -324,18 +330,24 @@ ArmEventKind = Literal[
     "fault",
 ]
 ARM_EVENT_KINDS: tuple[ArmEventKind, ...] = typing.get_args(ArmEventKind)
-ARM_PHASES = (
-    "rest",
-    "moving",
-    "inviting",
-    "closing",
-    "embraced",
-    "gesture",
-    "squeezing",
-    "releasing",
-    "stopped",
-    "fault",
-)
+
+
+class ArmPhase(enum.StrEnum):
+    """What the arms are doing (ArmState.phase); the transitions are in services/arms."""
+
+    REST = "rest"
+    MOVING = "moving"
+    INVITING = "inviting"
+    CLOSING = "closing"
+    EMBRACED = "embraced"
+    GESTURE = "gesture"
+    SQUEEZING = "squeezing"
+    RELEASING = "releasing"
+    STOPPED = "stopped"
+    FAULT = "fault"
+
+
+ARM_PHASES: tuple[str, ...] = tuple(p.value for p in ArmPhase)
 
 
 @_message
