@@ -2,18 +2,19 @@
 
     uv run python -m benchmarks.behavior_bench [--events N] [--rate HZ]
 
-A real behavior shell runs on a real Zenoh session in this process (its worker on a thread).
-A driver process (this script with ``--drive``) stands in for vision, perception and the arms:
-it walks the shell into a hug, then publishes GestureEstimates ("rub"), each stamped 3 s of
-message time after the last, so every one is past the 2.5 s ignore window and gets a fresh
-Eq. 3 draw. In this process, timed with perf_counter: from the shell's GestureEstimate handler
-being entered (after the runtime decoded the message) to ``Publisher.put`` of the ArmCommand
-returning (handed to Zenoh): the message → event mapping, ``core.step`` (which here also closes
-the previous ignore window) and building the command. The shell publishes arm commands before
-the records (decision, state changes) and their log lines. Draws of "hold" publish no command
-and are not counted. Measured with the service's INFO log lines formatted (into /dev/null) and
-with logging off. The driver times the round trip: gesture put → its ArmCommand received.
-Also ``core.step`` alone.
+A real behavior shell runs on a real Zenoh session in this process (its worker on a thread). A
+driver process (this script with ``--drive``) stands in for vision, perception and the arms
+with the integration tests' stand-in (``tests.helpers.behavior_world.Neighbours``, streams off,
+message times of its own): it walks the shell into a hug, then publishes GestureEstimates
+("rub"), each stamped 3 s of message time after the last, so every one is past the 2.5 s ignore
+window and gets a fresh Eq. 3 draw. In this process, timed with perf_counter: from the shell's
+GestureEstimate handler being entered (after the runtime decoded the message) to
+``Publisher.put`` of the ArmCommand returning (handed to Zenoh): the message → event mapping,
+``core.step`` (which here also closes the previous ignore window) and building the command. The
+shell publishes arm commands before the records (decision, state changes) and their log lines.
+Draws of "hold" publish no command and are not counted. Measured with the service's INFO log
+lines formatted (into /dev/null) and with logging off. The driver times the round trip: gesture
+put → its ArmCommand received. Also ``core.step`` alone.
 """
 
 from __future__ import annotations
@@ -33,22 +34,15 @@ from typing import Any
 import zenoh
 
 from benchmarks._common import machine, pct
-from common.bus import open_session
 from common.config import BusSettings, RuntimeSettings
 from common.keys import Keys
 from common.logs import ConsoleFormatter
-from common.messages import (
-    ArmCommand,
-    ArmEvent,
-    BehaviorState,
-    ContactEvent,
-    GestureEstimate,
-    Message,
-    UserObservation,
-)
+from common.messages import ArmCommand, BehaviorState, GestureEstimate
 from common.runtime import Service, ServiceSettings
 from services.behavior import core, eq3
-from services.behavior.shell import BehaviorServiceSettings, BehaviorShell, prepare
+from services.behavior.settings import BehaviorSettings, prepare
+from services.behavior.shell import BehaviorShell
+from tests.helpers.behavior_world import Neighbours, User
 from tests.helpers.procs import free_port, wait_until
 
 KEYS = Keys("bench")
@@ -68,7 +62,7 @@ class TimedShell(BehaviorShell):
         super().on_gesture(m, key)
         self.entered = None
 
-    def send_arm(self, c: core.ArmCommand) -> None:
+    def send_arm(self, c: core.MoveArms) -> None:
         super().send_arm(c)
         if self.entered is not None:
             self.samples.append(time.perf_counter() - self.entered)
@@ -78,56 +72,27 @@ class TimedShell(BehaviorShell):
 
 
 class Driver:
-    """Vision, perception and the arms: publishes their messages, hears the arm commands."""
+    """Vision, perception and the arms (the tests' stand-in, on message time of its own):
+    publishes their messages, hears the arm commands."""
 
     def __init__(self, port: int) -> None:
-        self.session = open_session(BusSettings(robot="bench", port=port))
-        self.pubs: dict[str, zenoh.Publisher] = {}
-        self.seq = 0
+        self.world = Neighbours(port, robot="bench", alive=(), stream=False)
         self.phase = ""
         self.sent: dict[float, float] = {}  # gesture message t → perf_counter at put
         self.heard: list[tuple[float, bytes]] = []  # decoded afterwards: keep the GIL free
+        session = self.world.session
         self.subs = [
-            self.session.declare_subscriber(KEYS.arms_command, self._on_command),
-            self.session.declare_subscriber(KEYS.behavior_state, self._on_state),
+            session.declare_subscriber(KEYS.arms_command, self._on_command),
+            session.declare_subscriber(KEYS.behavior_state, self._on_state),
         ]
 
-    def put(self, key: str, msg: Message) -> None:
-        if key not in self.pubs:
-            self.pubs[key] = self.session.declare_publisher(key)
-        self.pubs[key].put(msg.encode())
-
-    def next(self) -> int:
-        self.seq += 1
-        return self.seq
-
     def user(self, t: float, approaching: bool, present: bool = True) -> None:
-        m = UserObservation(
-            seq=self.next(),
-            t=t,
-            present=present,
-            track_id=1 if present else -1,
-            distance_m=1.0 if present else None,
-            height_m=1.7 if present else None,
-            speed_mps=0.3,
-            approaching=approaching,
-            in_personal_space=present,
-            bbox=(0, 0, 100, 400),
-        )
-        self.put(KEYS.vision_user, m)
+        self.world.user = User(present, approaching)
+        self.world.see(t)
 
     def gesture(self, t: float) -> None:
-        m = GestureEstimate(
-            seq=self.next(),
-            t=t,
-            window_end_seq=self.seq,
-            label="rub",
-            probabilities=(0.1, 0.7, 0.1, 0.1),
-            latency_ms=1.0,
-            gap=False,
-        )
         self.sent[t] = time.perf_counter()
-        self.put(KEYS.perception_gesture, m)
+        self.world.send_gesture("rub", t)
 
     def into_a_hug(self, t0: float) -> None:
         deadline = time.monotonic() + 10
@@ -140,12 +105,8 @@ class Driver:
         self.user(t0 + 0.1, False)
         self.user(t0 + 0.2, True)
         wait_until(lambda: self.phase == "closing", 5)
-        closed = ArmEvent(seq=self.next(), t=t0 + 0.3, command_id="", kind="closed", detail={})
-        self.put(KEYS.arms_event, closed)
-        contact = ContactEvent(
-            seq=self.next(), t=t0 + 0.4, on=True, baseline_pa=1e5, baseline_mic=9.0
-        )
-        self.put(KEYS.perception_contact, contact)
+        self.world.send_arm_event("closed", t0 + 0.3)
+        self.world.send_contact(True, t0 + 0.4)
         wait_until(lambda: self.phase == "hugging", 5)
 
     def wire(self) -> list[float]:
@@ -167,9 +128,7 @@ class Driver:
     def close(self) -> None:
         for sub in self.subs:
             sub.undeclare()
-        for pub in self.pubs.values():
-            pub.undeclare()
-        self.session.close()
+        self.world.close()
 
 
 def drive(port: int, events: int, rate: float) -> None:
@@ -199,7 +158,7 @@ def start_service(port: int) -> tuple[Service, TimedShell, threading.Thread]:
         bus=BusSettings(robot="bench", port=port), runtime=RuntimeSettings(max_skew_s=0.0)
     )
     service = Service("behavior", settings)
-    prepared = prepare(BehaviorServiceSettings(seed=1, needed=()))
+    prepared = prepare(BehaviorSettings(seed=1, needed=()))
     shell = TimedShell(service, prepared)
     worker = threading.Thread(target=service.run, kwargs={"install_signals": False}, daemon=True)
     worker.start()
@@ -235,14 +194,14 @@ def service_figures(events: int, rate: float, log_lines: bool) -> dict[str, list
 
 def core_figures(events: int) -> list[float]:
     """``step`` on the service's path: a rub every 3 s of message time, each answered afresh."""
-    b = core.Behavior(eq3.load_model(), core.BehaviorSettings(), seed=1)
+    b = core.Behavior(eq3.load_model(), core.HugRules(), seed=1)
     for setup in (
         core.ServicesReady(0.0),
         core.UserGone(0.5),
         core.UserSeen(1.0, True, 1.0, 1.7, False, True),
         core.UserSeen(1.1, True, 1.0, 1.7, False, True),
         core.UserSeen(1.2, True, 1.0, 1.7, True, True),
-        core.ArmEvent(2.0, "closed"),
+        core.ArmsReport(2.0, "closed"),
         core.ContactOn(3.0, has_baseline=True),
     ):
         b.handle(setup)

@@ -57,11 +57,11 @@ def _is_arm_event_kind(kind: str) -> TypeGuard[ArmEventKind]:
     return kind in ARM_EVENT_KINDS
 
 
-def arm_event(m: msg.ArmEvent) -> core.ArmEvent:
+def arm_event(m: msg.ArmEvent) -> core.ArmsReport:
     kind = m.kind
     if not _is_arm_event_kind(kind):
         raise ValueError(f"arm event kind {kind!r} is unknown to the behavior core")
-    return core.ArmEvent(m.t, kind, dict(m.detail))
+    return core.ArmsReport(m.t, kind, dict(m.detail))
 
 
 def _is_wizard_action(action: str) -> TypeGuard[core.WizardAction]:
@@ -87,6 +87,14 @@ def chest_problem(m: msg.SensorStatus) -> str | None:
     return None
 
 
+def chest_event(m: msg.SensorStatus) -> core.StaleInput | None:
+    """A status that makes the chest data unusable (:func:`chest_problem`) is stale input to
+    the core, which lets go of anyone held (``stale:chest``); a fine one is no event."""
+    if chest_problem(m) is None:
+        return None
+    return core.StaleInput(m.t, "chest")
+
+
 # --------------------------------------------------------------------------- commands → messages
 
 
@@ -98,13 +106,13 @@ def command_id(run: str, seq: int) -> str:
 SENDER = "behavior"
 
 
-def arm_command_message(c: core.ArmCommand, seq: int, run: str) -> msg.ArmCommand:
+def arm_command_message(c: core.MoveArms, seq: int, run: str) -> msg.ArmCommand:
     return msg.ArmCommand(
         seq=seq,
         t=c.t,
         sender=SENDER,
         id=command_id(run, seq),
-        kind=c.kind,
+        kind=str(c.kind),
         params=dict(c.params),
     )
 
@@ -225,23 +233,44 @@ class MessageClock:
 
 @dataclass
 class Readiness:
-    """Which needed services are alive; says when the set becomes complete or breaks."""
+    """Which needed services are alive; says when the set becomes complete or breaks.
+
+    A service in ``gated`` (the arms) also has to say, in a status of its own since it came
+    alive, that it can work: an arms service that is alive but still waiting for its driver's
+    first joint feedback would refuse the invitation, and the visitor would hear "Can I have a
+    hug?" from a robot whose arms do not rise. Once the set is complete, a later bad status
+    does not break it (the arms report their own faults as ArmEvents)."""
 
     needed: frozenset[str]
+    gated: frozenset[str] = frozenset()
     alive: set[str] = field(default_factory=set)
+    usable: dict[str, str | None] = field(default_factory=dict)
+    """A gated service's latest status since it came alive: None = fine, else what is wrong."""
     ready: bool = False
 
     @classmethod
-    def of(cls, needed: Iterable[str]) -> Readiness:
-        return cls(frozenset(needed))
+    def of(cls, needed: Iterable[str], gated: Iterable[str] = ()) -> Readiness:
+        needed = frozenset(needed)
+        return cls(needed, frozenset(gated) & needed)
 
     @property
     def missing(self) -> list[str]:
         return sorted(self.needed - self.alive)
 
+    @property
+    def waiting(self) -> dict[str, str]:
+        """Gated services that are alive but not yet usable, with why."""
+        out = {}
+        for name in sorted(self.gated & self.alive):
+            if name not in self.usable:
+                out[name] = "no status yet"
+            elif (problem := self.usable[name]) is not None:
+                out[name] = problem
+        return out
+
     def check(self) -> bool:
         """True exactly when the set has just become complete (also for an empty set)."""
-        if self.ready or self.missing:
+        if self.ready or self.missing or self.waiting:
             return False
         self.ready = True
         return True
@@ -255,10 +284,28 @@ class Readiness:
             self.alive.add(service)
             return "ready" if self.check() else None
         self.alive.discard(service)
+        self.usable.pop(service, None)  # a new process must say again that it can work
         if self.ready:
             self.ready = False
             return "lost"
         return None
+
+    def status(self, service: str, problem: str | None) -> Literal["ready"] | None:
+        """A gated service's status: 'ready' when it completes the set."""
+        if service not in self.gated:
+            return None
+        self.usable[service] = problem
+        return "ready" if self.check() else None
+
+
+def arms_problem(m: msg.ServiceStatus) -> str | None:
+    """What keeps the arms from moving, from their status (None: they can move). Only a fault
+    counts: it clears by itself when the driver's feedback is back, while a stopped arm waits
+    for the rest command that behavior sends once it is ready. A status without a phase (an
+    arms stand-in) counts as able."""
+    if m.detail.get("phase") == msg.ArmPhase.FAULT:
+        return f"fault: {m.detail.get('fault', 'no reason given')}"
+    return None
 
 
 def probabilities_row(probs: Mapping[eq3.Gesture, float]) -> tuple[float, ...]:

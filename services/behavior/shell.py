@@ -31,16 +31,16 @@ import secrets
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from typing import Any, Final
+from dataclasses import replace
+from typing import Final
 
-from common import logs
 from common import messages as msg
-from common.config import ConfigError, Source, load, setting
+from common.config import Source
 from common.fields import Scalar
-from common.keys import check_service_name
-from common.runtime import Service, ServiceSettings
-from services.behavior import core, eq3, mapping
+from common.messages import ArmCommandKind as Kind
+from common.runtime import Service
+from common.service_spec import ServiceSpec
+from services.behavior import core, eq3, log_lines, mapping, settings
 
 log = logging.getLogger("huggiebot.behavior")
 
@@ -48,142 +48,7 @@ HEARTBEAT_S: Final = 0.1
 """The shortest interval between heartbeats (they follow the Ticks, 20 a second by default)."""
 _HEARTBEAT_SLACK_S: Final = 1e-3  # float rounding: two 50 ms Ticks may be 0.0999… s apart
 FAILURE_REASON: Final = "behavior_failure"
-
-
-@dataclass(frozen=True)
-class BehaviorServiceSettings:
-    """The ``[behavior]`` section. For the safeguards, none = the mode's default (see docs)."""
-
-    ratings: str | None = setting(
-        None, "Eq. 3 ratings file (JSON: ratings, eta, m); none = the packaged paper matrix"
-    )
-    eta: float | None = setting(None, "override the file's neutral rating eta", lo=0.0, hi=10.0)
-    m: float | None = setting(
-        None, "override the file's exponent m (0 uniform, 3 the paper, inf always the best)", lo=0
-    )
-    seed: int | None = setting(
-        None, "seed of the response draws; none = a fresh one each start (logged)", lo=0
-    )
-    needed: tuple[str, ...] = setting(
-        ("perception", "vision", "arms"),
-        "services that must be alive (liveliness) before inviting; losing one releases",
-        check=check_service_name,
-    )
-    paper_mode: bool = setting(
-        False,
-        "HuggieBot 3.0 as published: no re-grip guard, invitation or contact timeout, perception "
-        "staleness (the safety rules stay on)",
-    )
-    regrip_guard_s: float | None = setting(
-        None, "a contact-off shorter than this is a re-grip (0 = release at once)", lo=0, hi=5
-    )
-    invite_timeout_s: float | None = setting(
-        None, "lower the arms if nobody approaches within this (0 = wait forever)", lo=0.0
-    )
-    stale_after_s: float | None = setting(
-        None, "release if no perception message for this long in a hug (0 = never)", lo=0.0
-    )
-    contact_timeout_s: float | None = setting(
-        None, "release if no contact comes this long after closing (0 = wait forever)", lo=0.0
-    )
-    closing_timeout_s: float = setting(
-        20.0, "release if the arms have not closed this long after the embrace began", lo=1.0
-    )
-    release_retry_s: float = setting(
-        0.5, "re-send an unanswered release this often", lo=0.05, hi=10.0
-    )
-    release_ack_timeout_s: float = setting(
-        3.0, "fault (release_unacknowledged) if the arms do not answer a release in this", lo=0.2
-    )
-    fault_retry_s: float = setting(
-        1.0, "in the fault state, re-send release this often until the arms are at rest", lo=0.1
-    )
-    fault_hold_s: float = setting(
-        1.0, "stay in the fault state at least this long, even once its cause is gone", lo=0.0
-    )
-    status_stale_s: float = setting(
-        2.5, "release if a hold_needs service's status is silent this long while holding", lo=0.5
-    )
-    heartbeat_stale_s: float = setting(
-        0.5,
-        "while holding, perception's heartbeat (10 Hz) silent this long releases, s",
-        lo=0.1,
-    )
-    hold_needs: tuple[str, ...] = setting(
-        ("sensor", "perception", "arms"),
-        "services whose status must keep coming while the arms hold someone",
-        check=check_service_name,
-    )
-    tick_hz: float = setting(20.0, "rate of the core's timer ticks", lo=10.0, hi=1000.0)
-    wizard: bool = setting(
-        False, "Wizard-of-Oz: no automatic responses; an operator triggers them (huggiebot wizard)"
-    )
-
-
-@dataclass(frozen=True)
-class Prepared:
-    """Everything the shell needs, validated before the bus is opened."""
-
-    model: eq3.ResponseModel
-    ratings: str
-    core: core.BehaviorSettings
-    seed: int
-    needed: tuple[str, ...]
-    tick_hz: float
-
-
-def build_model(s: BehaviorServiceSettings) -> eq3.ResponseModel:
-    """The ratings file with the eta/m overrides; a bad file fails naming the problem."""
-    try:
-        model = eq3.load_model(s.ratings or eq3.DEFAULT_RATINGS)
-        if s.eta is not None:
-            model = replace(model, eta=s.eta)
-        if s.m is not None:
-            model = replace(model, m=s.m)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    return model
-
-
-def _off(value: float | None, default: float | None) -> float | None:
-    """A timeout setting: none = the mode's default, 0 = off (the core's None)."""
-    if value is None:
-        return default
-    return None if value == 0 else value
-
-
-def core_settings(s: BehaviorServiceSettings) -> core.BehaviorSettings:
-    base = core.BehaviorSettings.paper() if s.paper_mode else core.BehaviorSettings()
-    try:
-        return replace(
-            base,
-            regrip_guard_s=base.regrip_guard_s if s.regrip_guard_s is None else s.regrip_guard_s,
-            invite_timeout_s=_off(s.invite_timeout_s, base.invite_timeout_s),
-            stale_after_s=_off(s.stale_after_s, base.stale_after_s),
-            contact_timeout_s=_off(s.contact_timeout_s, base.contact_timeout_s),
-            wizard=s.wizard,
-            closing_timeout_s=s.closing_timeout_s,
-            release_retry_s=s.release_retry_s,
-            release_ack_timeout_s=s.release_ack_timeout_s,
-            fault_retry_s=s.fault_retry_s,
-            fault_hold_s=s.fault_hold_s,
-            status_stale_s=s.status_stale_s,
-            heartbeat_stale_s=s.heartbeat_stale_s,
-            hold_needs=s.hold_needs,
-        )
-    except ValueError as exc:
-        raise ConfigError(f"behavior: {exc}") from None
-
-
-def prepare(s: BehaviorServiceSettings) -> Prepared:
-    return Prepared(
-        model=build_model(s),
-        ratings=s.ratings or str(eq3.DEFAULT_RATINGS),
-        core=core_settings(s),
-        seed=secrets.randbits(32) if s.seed is None else s.seed,
-        needed=s.needed,
-        tick_hz=s.tick_hz,
-    )
+SPEC: Final = ServiceSpec("behavior", settings.BehaviorSettings, settings.OPTIONS)
 
 
 class BehaviorShell:
@@ -192,7 +57,7 @@ class BehaviorShell:
     def __init__(
         self,
         service: Service,
-        prepared: Prepared,
+        prepared: settings.Prepared,
         *,
         mono: Callable[[], float] = time.monotonic,
         wall: Callable[[], float] = time.time,
@@ -205,8 +70,8 @@ class BehaviorShell:
         self.run = run_id or secrets.token_hex(3)
         start = wall()
         self.clock = mapping.MessageClock(start, mono())
-        self.behavior = core.Behavior(prepared.model, prepared.core, prepared.seed, start)
-        self.readiness = mapping.Readiness.of(prepared.needed)
+        self.behavior = core.Behavior(prepared.model, prepared.rules, prepared.seed, start)
+        self.readiness = mapping.Readiness.of(prepared.needed, gated=(core.ARMS_SERVICE,))
         self.chest_problem: str | None = None
         self.last_label: str | None = None
         self.decisions = 0
@@ -217,7 +82,7 @@ class BehaviorShell:
 
     @property
     def wizard(self) -> bool:
-        return self.prepared.core.wizard
+        return self.prepared.rules.wizard
 
     @property
     def phase(self) -> core.Phase:
@@ -271,7 +136,9 @@ class BehaviorShell:
 
     def on_contact(self, m: msg.ContactEvent, _key: str) -> None:
         t = self._observe(m)
-        log.info("contact %s", "on" if m.on else "off", extra=_fields(baseline=m.baseline_pa))
+        log.info(
+            "contact %s", "on" if m.on else "off", extra=log_lines.fields(baseline=m.baseline_pa)
+        )
         self.feed(_at(mapping.contact_event(m), t))
 
     def on_gesture(self, m: msg.GestureEstimate, _key: str) -> None:
@@ -285,7 +152,11 @@ class BehaviorShell:
         t = self._observe(m)
         level = logging.WARNING if m.kind in ("refused", "fault") else logging.INFO
         log.log(
-            level, "arm event %s for %s", m.kind, m.command_id or "-", extra=_fields(**m.detail)
+            level,
+            "arm event %s for %s",
+            m.kind,
+            m.command_id or "-",
+            extra=log_lines.fields(**m.detail),
         )
         self.feed(_at(mapping.arm_event(m), t))
 
@@ -309,6 +180,8 @@ class BehaviorShell:
             log.warning("wizard request %s refused: %s", c.action, c.reason)
 
     def on_chest_status(self, m: msg.SensorStatus, _key: str) -> None:
+        """A board unplugged or a rate out of band reaches the core as stale input (it lets
+        go of anyone held); every change is logged once."""
         t = self._observe(m)
         problem = mapping.chest_problem(m)
         if problem != self.chest_problem:
@@ -317,8 +190,9 @@ class BehaviorShell:
             else:
                 log.info("chest data fine again (%.1f Hz)", m.rate_hz)
             self.chest_problem = problem
-        if problem and self.phase in core.HOLDING:
-            self.feed(core.StaleInput(t, "chest"))
+        event = mapping.chest_event(m)
+        if event is not None:
+            self.feed(_at(event, t))
 
     def on_status(self, m: msg.ServiceStatus, _key: str) -> None:
         """Every service's 1 Hz status, sent by the worker that also handles its messages:
@@ -326,13 +200,20 @@ class BehaviorShell:
         would only prove that our status timer runs)."""
         if m.service == self.service.name:
             return
-        if m.service in self.prepared.core.hold_needs:
+        if m.service in self.prepared.rules.hold_needs:
             self.feed(core.StatusSeen(self._arrival(), m.service))
+        if m.service in self.readiness.gated:
+            before = self.readiness.waiting.get(m.service)
+            change = self.readiness.status(m.service, mapping.arms_problem(m))
+            if change == "ready":
+                self._ready(self._arrival())
+            elif (now := self.readiness.waiting.get(m.service)) != before and now is not None:
+                log.info("service %s alive but not ready: %s", m.service, now)
 
     def on_heartbeat(self, m: msg.Heartbeat, key: str) -> None:
         """Perception's proof that chest samples are being classified right now."""
         t = self._observe(m)
-        if m.service in self.prepared.core.hold_needs and key.endswith(f"/{m.service}"):
+        if m.service in self.prepared.rules.hold_needs and key.endswith(f"/{m.service}"):
             self.feed(core.HeartbeatSeen(t, m.service))
 
     def _arrival(self) -> float:
@@ -346,14 +227,21 @@ class BehaviorShell:
         change = self.readiness.update(service, alive)
         now = self.clock.now(self.mono())
         if change == "ready":
-            log.info("every needed service is alive: %s", ", ".join(self.prepared.needed))
-            self.feed(core.ServicesReady(now))
+            self._ready(now)
         elif change == "lost":
             log.warning("needed service %s is gone", service)
             self.feed(core.ServiceLost(now, service))
         elif service in self.readiness.needed and alive:
-            missing = ", ".join(self.readiness.missing)
-            log.info("service %s alive; still waiting for %s", service, missing)
+            waiting = [f"{n} ({why})" for n, why in self.readiness.waiting.items()]
+            log.info(
+                "service %s alive; still waiting for %s",
+                service,
+                ", ".join(self.readiness.missing + waiting),
+            )
+
+    def _ready(self, now: float) -> None:
+        log.info("every needed service is alive and ready: %s", ", ".join(self.prepared.needed))
+        self.feed(core.ServicesReady(now))
 
     def tick(self) -> None:
         now = self.clock.now(self.mono())
@@ -394,7 +282,7 @@ class BehaviorShell:
                 t=t,
                 sender=mapping.SENDER,
                 id=mapping.command_id(self.run, seq),
-                kind="release",
+                kind=Kind.RELEASE.value,
                 params={"reason": FAILURE_REASON},
             )
         )
@@ -409,9 +297,9 @@ class BehaviorShell:
     def let_go(self, now: float) -> None:
         """The behavior is going away: open the arms (or lower an invitation) first."""
         if self.phase in core.HOLDING or self.phase in (core.Phase.RELEASING, core.Phase.FAULT):
-            self.send_arm(core.ArmCommand(now, "release", {"reason": "behavior_stopping"}))
+            self.send_arm(core.MoveArms(now, Kind.RELEASE, {"reason": "behavior_stopping"}))
         elif self.phase is core.Phase.INVITING:
-            self.send_arm(core.ArmCommand(now, "rest", {"reason": "behavior_stopping"}))
+            self.send_arm(core.MoveArms(now, Kind.REST, {"reason": "behavior_stopping"}))
 
     def start(self) -> None:
         p = self.prepared
@@ -441,36 +329,36 @@ class BehaviorShell:
         commands = self.behavior.handle(event)
         self.handled += 1
         for command in commands:
-            if isinstance(command, core.ArmCommand):
+            if isinstance(command, core.MoveArms):
                 self.send_arm(command)
         for command in commands:
-            if not isinstance(command, core.ArmCommand):
+            if not isinstance(command, core.MoveArms):
                 self.emit(command)
 
     def emit(self, c: core.Command) -> None:
         match c:
-            case core.ArmCommand():
+            case core.MoveArms():
                 self.send_arm(c)
             case core.Say():
                 self.say.put(mapping.speech_message(c, self.say.next_seq()))
                 log.info("speech: %s", c.text)
             case core.StateChanged():
                 self.states.put(mapping.state_message(c, self.states.next_seq()))
-                log.log(_state_level(c), "state %s (%s)", c.state, c.reason)
+                log.log(log_lines.state_level(c), "state %s (%s)", c.state, c.reason)
             case core.Decision():
                 self.send_decision(c)
             case core.Answer():
                 self.answer(c)
 
-    def send_arm(self, c: core.ArmCommand) -> None:
+    def send_arm(self, c: core.MoveArms) -> None:
         m = mapping.arm_command_message(c, self.arms.next_seq(), self.run)
         self.arms.put(m)
         log.log(
-            _command_level(c, self.phase),
+            log_lines.command_level(c, self.phase),
             "arm command %s id=%s",
             m.kind,
             m.id,
-            extra=_fields(**m.params),
+            extra=log_lines.fields(**m.params),
         )
 
     def send_decision(self, c: core.Decision) -> None:
@@ -484,7 +372,7 @@ class BehaviorShell:
             m.trigger,
             m.chosen,
             m.draw,
-            extra=_fields(p=",".join(f"{p:.3f}" for p in m.probabilities)),
+            extra=log_lines.fields(p=",".join(f"{p:.3f}" for p in m.probabilities)),
         )
 
     def detail(self) -> dict[str, Scalar]:
@@ -507,55 +395,7 @@ def _at(event: core.Event, t: float) -> core.Event:
     return event if event.t == t else replace(event, t=t)
 
 
-def _state_level(c: core.StateChanged) -> int:
-    """A release the arms never answered is an error; any other fault is a warning."""
-    if c.state is not core.Phase.FAULT:
-        return logging.INFO
-    return logging.ERROR if c.reason == core.RELEASE_UNACKNOWLEDGED else logging.WARNING
-
-
-def _command_level(c: core.ArmCommand, phase: core.Phase) -> int:
-    """A re-sent release: a warning while the arms have not answered yet; in the fault state
-    (already reported loudly, re-sent every second) only a debug line."""
-    if "retry" not in c.params:
-        return logging.INFO
-    return logging.DEBUG if phase is core.Phase.FAULT else logging.WARNING
-
-
-def _fields(**values: Any) -> dict[str, dict[str, Any]]:
-    return {"fields": {k: v for k, v in values.items() if v is not None}}
-
-
 # ---------------------------------------------------------------------------------- command
-
-_OPTIONS = {
-    # option → (setting, help)
-    "--ratings": ("ratings", "Eq. 3 ratings file (default: the packaged paper matrix)"),
-    "--eta": ("eta", "override the neutral rating eta of the ratings file"),
-    "--m": ("m", "override the exponent m of the ratings file (inf: always the best)"),
-    "--seed": ("seed", "seed of the response draws (default: fresh, logged)"),
-    "--needed": ("needed", "comma-separated services to wait for (perception,vision,arms)"),
-    "--regrip-guard-s": ("regrip_guard_s", "re-grip guard, s (0: release at once)"),
-    "--invite-timeout-s": ("invite_timeout_s", "invitation timeout, s (0: wait forever)"),
-    "--stale-after-s": ("stale_after_s", "perception staleness limit, s (0: never)"),
-    "--contact-timeout-s": ("contact_timeout_s", "no contact after closing, s (0: wait forever)"),
-    "--closing-timeout-s": ("closing_timeout_s", "the arms never closed, s"),
-    "--release-retry-s": ("release_retry_s", "re-send an unanswered release every, s"),
-    "--release-ack-timeout-s": ("release_ack_timeout_s", "no answer to a release: fault after, s"),
-    "--fault-retry-s": ("fault_retry_s", "in the fault state, re-send release every, s"),
-    "--fault-hold-s": ("fault_hold_s", "shortest fault state, s"),
-    "--status-stale-s": ("status_stale_s", "a hold_needs status silent this long releases, s"),
-    "--heartbeat-stale-s": (
-        "heartbeat_stale_s",
-        "perception's heartbeat silent this long releases, s",
-    ),
-    "--hold-needs": ("hold_needs", "comma-separated services whose status must keep coming"),
-    "--tick-hz": ("tick_hz", "timer tick rate, Hz"),
-}
-_FLAGS = {
-    "--paper": ("paper_mode", "HuggieBot 3.0 as published (the safety rules stay on)"),
-    "--wizard": ("wizard", "Wizard-of-Oz mode: an operator triggers the responses"),
-}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -566,29 +406,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "action", nargs="?", default="run", choices=("run", "table"), help="run or table"
     )
-    for option, (name, help_text) in _OPTIONS.items():
-        parser.add_argument(option, dest=name, help=help_text)
-    for option, (name, help_text) in _FLAGS.items():
-        parser.add_argument(option, dest=name, action="store_const", const="true", help=help_text)
-
-
-def _source(args: argparse.Namespace, source: Source) -> Source:
-    names = [name for name, _ in (*_OPTIONS.values(), *_FLAGS.values())]
-    overrides = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
-    return source.with_section("behavior", overrides)
+    SPEC.add_options(parser)
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    source = _source(args, source)
-    settings = load(BehaviorServiceSettings, "behavior", source)
     if args.action == "table":
-        print(eq3.render_table(build_model(settings)))
+        print(eq3.render_table(settings.build_model(SPEC.load(args, source))))
         return 0
-    service_settings = ServiceSettings.load(source)
-    prepared = prepare(settings)
-    logs.setup("behavior", service_settings.log)
-    service = Service("behavior", service_settings)
-    shell = BehaviorShell(service, prepared)
+    service, section = SPEC.start(args, source)
+    shell = BehaviorShell(service, settings.prepare(section))
 
     def let_go_on_signals() -> None:
         """Replace the runtime's stop-at-once handlers (installed by ``run``, together with

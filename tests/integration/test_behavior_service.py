@@ -1,9 +1,11 @@
 """A real ``huggiebot behavior`` process, with the test standing in for the other services.
 
 The test process holds the liveliness tokens of perception, vision and arms and publishes their
-messages: a vision stream at 10 Hz, a perception stream at 5 Hz while the chest is touched,
-ServiceStatus every 0.5 s for the services it is told to, and single contact and arm events —
-then watches what the behavior publishes.
+messages (``tests/helpers/behavior_world.py``): a vision stream at 10 Hz, a perception stream at
+5 Hz while the chest is touched, ServiceStatus every 0.5 s for the services it is told to, and
+single contact and arm events — then watches what the behavior publishes. Every wait is on a
+condition, bounded: vision's messages arrive in the order they are sent, so a test that sends
+one knows what the behavior has seen last.
 """
 
 from __future__ import annotations
@@ -11,157 +13,35 @@ from __future__ import annotations
 import itertools
 import random
 import signal
-import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 import pytest
-import zenoh
 
-from common.bus import open_session
-from common.config import BusSettings
 from common.keys import Keys
 from common.messages import (
-    GESTURES,
     ArmCommand,
-    ArmEvent,
     BehaviorDecision,
     BehaviorState,
-    ContactEvent,
-    GestureEstimate,
     Heartbeat,
     Message,
-    SensorStatus,
     ServiceStatus,
     Speech,
-    UserObservation,
-    WizardRequest,
 )
 from services.behavior import eq3
+from tests.helpers.behavior_world import Neighbours, User
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Proc, Procs, wait_until
 
 pytestmark = pytest.mark.integration
 KEYS = Keys("huggie")
-NEEDED = ("perception", "vision", "arms")
 SEED = 4  # decision 0 for a rub draws pat (u = 0.319): checked against Eq. 3 below
 HEIGHTS = (1.62, 1.68, 1.72, 1.78, 1.75)  # any 5 in a row average 1.71; none is 1.71
 PAPER = eq3.load_model()
 M = TypeVar("M", bound=Message)
-
-
-@dataclass
-class User:
-    present: bool = False
-    approaching: bool = False
-
-
-class World:
-    """Stands in for perception, vision and the arms on the bus."""
-
-    def __init__(self, port: int) -> None:
-        self.session = open_session(BusSettings(port=port))
-        self.tokens = {n: self.session.liveliness().declare_token(KEYS.alive(n)) for n in NEEDED}
-        self.pubs: dict[str, zenoh.Publisher] = {}
-        self.seq = itertools.count(1)
-        self.user = User()
-        self.label: str | None = None
-        self.statuses: set[str] = set()  # services whose ServiceStatus is being sent
-        self._heights = itertools.cycle(HEIGHTS)
-        self._stop = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._stream, args=(0.1, self._vision), daemon=True),
-            threading.Thread(target=self._stream, args=(0.2, self._perception), daemon=True),
-            threading.Thread(target=self._stream, args=(0.5, self._status), daemon=True),
-        ]
-        for thread in self._threads:
-            thread.start()
-
-    def put(self, key: str, cls: Callable[..., Message], **fields: Any) -> None:
-        if key not in self.pubs:
-            self.pubs[key] = self.session.declare_publisher(key)
-        msg = cls(seq=next(self.seq), t=time.time(), **fields)
-        self.pubs[key].put(msg.encode())
-
-    def contact(self, on: bool) -> None:
-        baseline = 101_000.0 if on else None
-        self.put(
-            KEYS.perception_contact,
-            ContactEvent,
-            on=on,
-            baseline_pa=baseline,
-            baseline_mic=15.0 if on else None,
-        )
-
-    def arm_event(self, kind: str, **detail: Any) -> None:
-        self.put(KEYS.arms_event, ArmEvent, command_id="", kind=kind, detail=detail)
-
-    def wizard(self, action: str) -> None:
-        self.put(KEYS.behavior_wizard, WizardRequest, action=action, operator="test")
-
-    def vanish(self, name: str) -> None:
-        self.tokens.pop(name).undeclare()
-
-    def _vision(self) -> None:
-        u = self.user
-        self.put(
-            KEYS.vision_user,
-            UserObservation,
-            present=u.present,
-            track_id=1 if u.present else -1,
-            distance_m=1.0 if u.present else None,
-            height_m=next(self._heights) if u.present else None,
-            speed_mps=0.4 if u.approaching else 0.0,
-            approaching=u.approaching,
-            in_personal_space=u.present,
-            bbox=(500, 100, 200, 600) if u.present else (0, 0, 0, 0),
-        )
-
-    def _perception(self) -> None:
-        label = self.label
-        if label is None:
-            return
-        probs = tuple(0.7 if g == label else 0.1 for g in GESTURES)
-        self.put(
-            KEYS.perception_gesture,
-            GestureEstimate,
-            window_end_seq=next(self.seq),
-            label=label,
-            probabilities=probs,
-            latency_ms=2.0,
-            gap=False,
-        )
-
-    def _status(self) -> None:
-        for name in sorted(self.statuses):
-            self.put(
-                KEYS.status(name),
-                ServiceStatus,
-                service=name,
-                state="running",
-                uptime_s=1.0,
-                received=0,
-                published=0,
-                dropped_invalid=0,
-                dropped_overflow=0,
-                handler_errors=0,
-                detail={},
-            )
-
-    def _stream(self, period: float, fn: Any) -> None:
-        while not self._stop.wait(period):
-            fn()
-
-    def close(self) -> None:
-        self._stop.set()
-        for thread in self._threads:
-            thread.join(timeout=2)
-        for token in self.tokens.values():
-            token.undeclare()
-        self.session.close()
 
 
 def first(items: list[M]) -> M | None:
@@ -182,6 +62,11 @@ class Watch:
     def forget(self) -> None:
         self._from_arms = len(self.arms.snapshot())
         self._from_states = len(self.states.snapshot())
+
+    def arrival(self, command: ArmCommand) -> float:
+        """When ``command`` arrived here (time.time())."""
+        got = self.arms.snapshot()
+        return self.arms.arrivals[got.index(command)]
 
     def commands(self, kind: str | None = None) -> list[ArmCommand]:
         got = self.arms.snapshot()[self._from_arms :]
@@ -205,8 +90,8 @@ class Watch:
 
 
 @pytest.fixture
-def world(bus_port: int) -> Iterator[World]:
-    w = World(bus_port)
+def world(bus_port: int) -> Iterator[Neighbours]:
+    w = Neighbours(bus_port, heights=HEIGHTS)
     yield w
     w.close()
 
@@ -230,24 +115,40 @@ def start_behavior(
     return proc
 
 
-def hug(world: World, watch: Watch) -> ArmCommand:
-    """Walk a user through invitation, approach and embrace up to the hug; the embrace."""
+def invite(world: Neighbours, watch: Watch) -> None:
+    """A (re)started behavior invites only once it has seen its space empty: the user is seen
+    away, then close."""
     world.user = User(present=False)
-    time.sleep(0.4)  # a (re)started behavior invites only once it has seen its space empty
+    world.see()
     world.user = User(present=True)
+    world.see()
     watch.wait_command("invite")
-    time.sleep(0.6)  # a few height estimates while the robot waits
+
+
+def approach(world: Neighbours, watch: Watch) -> ArmCommand:
+    """A few height estimates while the robot waits, then the user walks in; the embrace."""
+    for _ in HEIGHTS:
+        world.see()
     world.user = User(present=True, approaching=True)
-    embrace = watch.wait_command("embrace")
-    world.arm_event("closed")
+    world.see()
+    return watch.wait_command("embrace")
+
+
+def hug(world: Neighbours, watch: Watch) -> ArmCommand:
+    """Walk a user through invitation, approach and embrace up to the hug; the embrace."""
+    invite(world, watch)
+    embrace = approach(world, watch)
+    world.send_arm_event("closed")
     watch.wait_state("embraced")
     world.label = "hold"
-    world.contact(True)
+    world.send_contact(True)
     watch.wait_state("hugging")
     return embrace
 
 
-def test_a_full_hug_from_invitation_to_release(procs: Procs, world: World, watch: Watch) -> None:
+def test_a_full_hug_from_invitation_to_release(
+    procs: Procs, world: Neighbours, watch: Watch
+) -> None:
     behavior = start_behavior(procs)
     embrace = hug(world, watch)
     [speech] = wait_until(watch.say.snapshot, 2)
@@ -270,10 +171,10 @@ def test_a_full_hug_from_invitation_to_release(procs: Procs, world: World, watch
     watch.wait_state("robot_gesture")
 
     world.label = None
-    world.contact(False)
+    world.send_contact(False)
     release = watch.wait_command("release", timeout=3)
     assert release.params == {"reason": "contact_off"}
-    world.arm_event("released", reason="command")
+    world.send_arm_event("released", reason="command")
     watch.wait_state("idle")
     ids = [c.id for c in watch.commands()]
     assert len(ids) == len(set(ids))
@@ -284,7 +185,9 @@ def test_a_full_hug_from_invitation_to_release(procs: Procs, world: World, watch
     assert "Traceback" not in behavior.stderr()
 
 
-def test_a_vanished_service_releases_into_a_fault(procs: Procs, world: World, watch: Watch) -> None:
+def test_a_vanished_service_releases_into_a_fault(
+    procs: Procs, world: Neighbours, watch: Watch
+) -> None:
     behavior = start_behavior(procs)
     hug(world, watch)
     world.vanish("perception")
@@ -296,7 +199,7 @@ def test_a_vanished_service_releases_into_a_fault(procs: Procs, world: World, wa
 
 
 def test_sigterm_during_a_hug_lets_go_then_exits_0(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
     behavior = start_behavior(procs)
     hug(world, watch)
@@ -306,7 +209,7 @@ def test_sigterm_during_a_hug_lets_go_then_exits_0(
 
 
 def test_silent_perception_and_a_bad_chest_each_release(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
     """Perception goes quiet mid-hug: the Ticks (message time advanced by the wall clock)
     release after stale_after_s. Then a second hug, ended by a low chest sample rate."""
@@ -316,31 +219,19 @@ def test_silent_perception_and_a_bad_chest_each_release(
     quiet = time.monotonic()
     assert watch.wait_command("release", timeout=3).params == {"reason": "stale:perception"}
     assert 0.7 <= time.monotonic() - quiet <= 2.0  # 1 s after the last estimate (5 Hz)
-    world.arm_event("released", reason="command")
+    world.send_arm_event("released", reason="command")
     watch.wait_state("idle")
-    world.user = User(present=False)  # the user steps away, and comes back
-    time.sleep(0.3)
     watch.forget()
-    hug(world, watch)
-    world.put(
-        KEYS.chest_status,
-        SensorStatus,
-        port="/dev/ttyACM0",
-        connected=True,
-        rate_hz=22.0,
-        rate_low=True,
-        rate_high=False,
-        samples=900,
-        parse_errors={},
-    )
+    hug(world, watch)  # the user steps away, and comes back
+    world.send_chest_status(rate_low=True)
     assert watch.wait_command("release", timeout=3).params == {"reason": "stale:chest"}
 
 
 def test_wizard_mode_answers_the_operator_not_the_draw(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
     behavior = start_behavior(procs, "--wizard")
-    world.wizard("pat")  # nobody to hug yet
+    world.send_wizard("pat")  # nobody to hug yet
     behavior.wait_for_output("wizard request pat refused: not in a hug", 5)
     refused = procs.huggiebot("wizard", "--send", "squeeze", name="wizard-refused")
     assert refused.wait(timeout=15) == 1  # the answer comes back to the operator
@@ -348,19 +239,20 @@ def test_wizard_mode_answers_the_operator_not_the_draw(
     hug(world, watch)
     world.label = "rub"
     behavior.wait_for_output("gesture detected: rub", 3)
-    time.sleep(0.5)
-    assert not watch.decisions.snapshot() and not watch.commands("gesture")
 
+    # The rubs keep coming while the operator's request is on its way (the console takes a
+    # while to start); had any been answered by a draw, its decision and gesture would have
+    # been published before the operator's, on the same keys.
     wizard = procs.huggiebot("wizard", "--send", "rub", "--operator", "ana", name="wizard")
     assert wizard.wait(timeout=10) == 0, wizard.stderr()
-    gesture = watch.wait_command("gesture")
-    assert gesture.params == {"gesture": "rub"}
     [decision] = wait_until(watch.decisions.snapshot, 2)
     assert (decision.mode, decision.chosen, decision.trigger) == ("wizard", "rub", "rub")
+    [gesture] = wait_until(lambda: watch.commands("gesture"), 2)
+    assert gesture.params == {"gesture": "rub"}
     assert decision.probabilities == (0.0, 1.0, 0.0, 0.0) and decision.draw == 0.0
     behavior.wait_for_output("wizard request rub from ana", 1)
 
-    world.contact(False)  # the user lets go: the hug ends whatever the operator does
+    world.send_contact(False)  # the user lets go: the hug ends whatever the operator does
     assert watch.wait_command("release", timeout=3).params == {"reason": "contact_off"}
 
 
@@ -380,14 +272,14 @@ def releases(watch: Watch) -> list[ArmCommand]:
 
 
 def test_an_unanswered_release_is_resent_faults_loudly_and_recovers_at_rest(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
     """The arms never answer: release every 0.5 s, FAULT after 3 s (logged at ERROR), then
     every 1 s; an at_rest ends it, and the way out sends rest."""
     behavior = start_behavior(procs)
     hug(world, watch)
     world.label = None
-    world.contact(False)
+    world.send_contact(False)
     first_release = watch.wait_command("release", timeout=3)
     assert first_release.params == {"reason": "contact_off"}
     fault = watch.wait_state("fault", timeout=5)
@@ -402,57 +294,56 @@ def test_an_unanswered_release_is_resent_faults_loudly_and_recovers_at_rest(
     assert all(c.params["reason"] == "release_unacknowledged" for c in in_fault)
     assert in_fault[1].t - in_fault[0].t == pytest.approx(1.0, abs=0.3)
     assert not watch.commands("rest")  # the arms are silent: no way out yet
-    world.arm_event("at_rest")
+    world.send_arm_event("at_rest")
     watch.wait_state("idle", timeout=3, reason="fault_cleared")
     assert watch.wait_command("rest", timeout=1).params == {"reason": "fault_cleared"}
 
 
 def test_an_arm_fault_with_every_service_alive_is_left_once_the_arms_are_at_rest(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
     """The reproduced trap: readiness never changes, so only the Ticks can end the fault."""
     start_behavior(procs)
-    world.arm_event("fault", reason="left feedback")
+    world.send_arm_event("fault", reason="left feedback")
     assert watch.wait_command("release", timeout=3).params == {"reason": "arm_fault"}
     fault = watch.wait_state("fault", timeout=2)
-    time.sleep(1.5)
+    # A second of FAULT without at_rest: the release is re-sent, and no rest goes out.
+    wait_until(lambda: [c for c in releases(watch) if "retry" in c.params], 3)
     assert not watch.commands("rest")
-    world.arm_event("at_rest")
+    world.send_arm_event("at_rest")
     idle = watch.wait_state("idle", timeout=3, reason="fault_cleared")
     assert idle.t - fault.t >= 1.0  # fault_hold_s
     watch.wait_command("rest", timeout=1)
 
 
-def test_a_silent_status_releases_the_hug(procs: Procs, world: World, watch: Watch) -> None:
+def test_a_silent_status_releases_the_hug(procs: Procs, world: Neighbours, watch: Watch) -> None:
     """The sensor's worker freezes mid-hug: its liveliness token (not even needed here) and
     every other input go on, only its 1 Hz status stops; 2.5 s later the arms open."""
     world.statuses = {"sensor", "arms"}
     start_behavior(procs)
     hug(world, watch)
-    time.sleep(1.0)
+    hugging = time.monotonic()
+    wait_until(lambda: world.status_sent["sensor"] > hugging, 2)  # one more while hugging
     world.statuses = {"arms"}
-    quiet = time.monotonic()
     release = watch.wait_command("release", timeout=5)
+    quiet = world.status_sent["sensor"]  # the last one sent
     assert release.params == {"reason": "stale:sensor"}
-    assert 2.0 <= time.monotonic() - quiet <= 4.0  # 2.5 s after the last status (0.5 s apart)
+    assert 2.0 <= time.monotonic() - quiet <= 4.0  # 2.5 s after the last status
 
 
-def test_closing_that_never_finishes_releases(procs: Procs, world: World, watch: Watch) -> None:
+def test_closing_that_never_finishes_releases(
+    procs: Procs, world: Neighbours, watch: Watch
+) -> None:
     start_behavior(procs, "--closing-timeout-s", "1.5")
-    world.user = User(present=False)
-    time.sleep(0.4)
-    world.user = User(present=True)
-    watch.wait_command("invite")
-    time.sleep(0.6)
-    world.user = User(present=True, approaching=True)
-    watch.wait_command("embrace")
+    invite(world, watch)
+    approach(world, watch)
     started = time.monotonic()
     assert watch.wait_command("release", timeout=4).params == {"reason": "closing_timeout"}
     assert 1.2 <= time.monotonic() - started <= 3.0
 
 
 def test_the_heartbeat_follows_the_core_and_stops_when_it_fails(
-    procs: Procs, world: World, watch: Watch, bus_port: int
+    procs: Procs, world: Neighbours, watch: Watch, bus_port: int
 ) -> None:
     """Heartbeats at most 10 Hz, counting the events handled. Then every handler raises
     (the runtime's fault injection): a critical one fails the service, whose safe action
@@ -473,13 +364,13 @@ def test_the_heartbeat_follows_the_core_and_stops_when_it_fails(
         assert release.params == {"reason": "behavior_failure"}
         assert behavior.wait(timeout=10) == 70
         behavior.wait_for_output(r"behavior failed .*sending release to the arms", 1)
-        count = len(beats.snapshot())
-        time.sleep(0.5)
-        assert len(beats.snapshot()) == count
+        # Stamped by the same clock as the arrivals here: none was made after the failure.
+        released = watch.arrival(release)
+        assert all(b.t < released for b in beats.snapshot())
 
 
 def test_a_restarted_behavior_does_not_invite_the_person_it_just_released(
-    procs: Procs, world: World, watch: Watch
+    procs: Procs, world: Neighbours, watch: Watch, bus_port: int
 ) -> None:
     """The reproduced case: behavior killed mid-hug, restarted at once, the person still in
     its personal space (the arms still opening): no invitation until the space was empty."""
@@ -488,10 +379,9 @@ def test_a_restarted_behavior_does_not_invite_the_person_it_just_released(
     first_behavior.signal(signal.SIGKILL)
     first_behavior.wait(timeout=5)
     watch.forget()
-    start_behavior(procs, name="behavior2")
-    time.sleep(1.5)  # 15 observations of the same person, close
+    with Probe(bus_port, KEYS.status("behavior"), ServiceStatus) as statuses:
+        start_behavior(procs, name="behavior2")
+        # The new behavior's own count: it has heard the same person, close, many times.
+        wait_until(lambda: any(s.received >= 20 for s in statuses.snapshot()), 5)
     assert not watch.commands("invite")
-    world.user = User(present=False)
-    time.sleep(0.4)
-    world.user = User(present=True)
-    watch.wait_command("invite", timeout=3)
+    invite(world, watch)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 
 import pytest
@@ -14,18 +14,17 @@ from services.behavior import eq3
 from services.behavior.core import (
     HOLDING,
     INVITE_TEXT,
-    ArmCommand,
-    ArmEvent,
+    ArmsReport,
     Behavior,
-    BehaviorSettings,
-    BehaviorState,
     Command,
     ContactOff,
     ContactOn,
-    Decision,
     Event,
     GestureDetected,
     HeartbeatSeen,
+    HugMemory,
+    HugRules,
+    MoveArms,
     Phase,
     Say,
     ServiceLost,
@@ -35,119 +34,41 @@ from services.behavior.core import (
     StatusSeen,
     Tick,
     UserGone,
-    UserSeen,
     initial_state,
     silent_services,
     step,
 )
-from services.behavior.eq3 import GESTURES, Gesture, ResponseModel
-
-PAPER = eq3.load_model()
-GUARD0 = BehaviorSettings(regrip_guard_s=0.0)
-NO_STALE = BehaviorSettings(stale_after_s=None)
-HEIGHTS = (1.70, 1.74, 1.66, 1.72, 1.68, 1.71)
-HUG_T = 10.0  # when the baseline arrives in the scripted hug
-
-
-def model_with(**rows: tuple[float, float, float, float]) -> ResponseModel:
-    """The paper's matrix with some rows replaced (hold, rub, pat, squeeze order)."""
-    ratings = [rows.get(a, PAPER.ratings[i]) for i, a in enumerate(GESTURES)]
-    return replace(PAPER, ratings=tuple(tuple(float(x) for x in r) for r in ratings))
-
-
-ONLY_SQUEEZE = (0.0, 0.0, 0.0, 10.0)
-ONLY_HOLD = (10.0, 0.0, 0.0, 0.0)
-ONLY_RUB = (0.0, 10.0, 0.0, 0.0)
-SQUEEZER = model_with(squeeze=ONLY_SQUEEZE)  # a squeeze is always answered by a squeeze
-
-
-# ---------------------------------------------------------------------------------- helpers
-
-
-def feed(
-    state: BehaviorState, events: Iterable[Event]
-) -> tuple[BehaviorState, tuple[Command, ...]]:
-    out: list[Command] = []
-    for event in events:
-        state, cmds = step(state, event)
-        out += cmds
-    return state, tuple(out)
-
-
-def arm(cmds: Sequence[Command], kind: str | None = None) -> list[ArmCommand]:
-    return [c for c in cmds if isinstance(c, ArmCommand) and kind in (None, c.kind)]
-
-
-def decisions(cmds: Sequence[Command]) -> list[Decision]:
-    return [c for c in cmds if isinstance(c, Decision)]
-
-
-def phases(cmds: Sequence[Command]) -> list[Phase]:
-    return [c.state for c in cmds if isinstance(c, StateChanged)]
-
-
-def released(cmds: Sequence[Command]) -> bool:
-    return bool(arm(cmds, "release"))
-
-
-def seen(
-    t: float,
-    *,
-    height_m: float = 1.70,
-    distance_m: float = 1.0,
-    approaching: bool = False,
-    in_personal_space: bool = True,
-) -> UserSeen:
-    return UserSeen(t, True, distance_m, height_m, approaching, in_personal_space)
-
-
-def detections(label: Gesture, t0: float, t1: float, dt: float = 0.2) -> list[GestureDetected]:
-    """Perception output every ``dt`` from t0 to t1 inclusive (it runs at about 4.5 Hz)."""
-    n = round((t1 - t0) / dt)
-    return [GestureDetected(round(t0 + i * dt, 6), label) for i in range(n + 1)]
-
-
-EMPTY = UserGone(0.5)  # a fresh behavior invites only once its personal space was seen empty
-INVITE: list[Event] = [
-    ServicesReady(0.0),
+from services.behavior.eq3 import Gesture
+from tests.helpers.behavior_events import hug_events
+from tests.helpers.behavior_script import (
+    APPROACH,
+    BASELINE,
+    CLOSED,
     EMPTY,
-    *(seen(1.0 + 0.1 * i, height_m=h) for i, h in enumerate(HEIGHTS)),
-]
-APPROACH: list[Event] = [seen(2.0, approaching=True, distance_m=2.3, height_m=1.69)]
-CLOSED: list[Event] = [ArmEvent(6.0, "closed")]
-BASELINE: list[Event] = [ContactOn(7.0, has_baseline=False), ContactOn(HUG_T, has_baseline=True)]
-SCRIPT: dict[Phase, list[Event]] = {
-    Phase.IDLE: [ServicesReady(0.0), EMPTY],
-    Phase.INVITING: INVITE,
-    Phase.CLOSING: INVITE + APPROACH,
-    Phase.EMBRACED: INVITE + APPROACH + CLOSED,
-    Phase.HUGGING: INVITE + APPROACH + CLOSED + BASELINE,
-}
+    HEIGHTS,
+    HUG_T,
+    INVITE,
+    ONLY_HOLD,
+    ONLY_RUB,
+    ONLY_SQUEEZE,
+    PAPER,
+    SCRIPT,
+    SQUEEZER,
+    arm,
+    decisions,
+    detections,
+    feed,
+    hugging,
+    model_with,
+    phases,
+    reach,
+    released,
+    seen,
+)
 
-
-def reach(
-    phase: Phase,
-    settings: BehaviorSettings | None = None,
-    model: ResponseModel = SQUEEZER,
-    seed: int = 0,
-) -> BehaviorState:
-    """A state in ``phase`` reached by a realistic event sequence."""
-    extra: dict[Phase, tuple[Phase, list[Event]]] = {
-        Phase.ROBOT_GESTURE: (Phase.HUGGING, [GestureDetected(HUG_T + 0.2, "rub")]),
-        Phase.SQUEEZING: (Phase.HUGGING, [GestureDetected(HUG_T + 0.2, "squeeze")]),
-        Phase.RELEASING: (Phase.HUGGING, [StaleInput(HUG_T + 0.2, "chest")]),
-        Phase.FAULT: (Phase.HUGGING, [ServiceLost(HUG_T + 0.2, "perception")]),
-    }
-    base, more = extra.get(phase, (phase, []))
-    state, _ = feed(initial_state(model, settings, seed), [*SCRIPT[base], *more])
-    assert state.phase is phase
-    return state
-
-
-def hugging(
-    settings: BehaviorSettings | None = None, model: ResponseModel = PAPER, seed: int = 0
-) -> BehaviorState:
-    return reach(Phase.HUGGING, settings, model, seed)
+ONLY_PAT = (0.0, 0.0, 10.0, 0.0)
+GUARD0 = HugRules(regrip_guard_s=0.0)
+NO_STALE = HugRules(stale_after_s=0.0)
 
 
 # ------------------------------------------------------------------------------ happy path
@@ -159,7 +80,7 @@ def test_happy_path_invite_approach_close_baseline_hug() -> None:
     assert cmds == ()
     state, cmds = step(state, seen(1.0, height_m=HEIGHTS[0], distance_m=2.5))
     assert list(cmds) == [
-        ArmCommand(1.0, "invite"),
+        MoveArms(1.0, "invite"),
         Say(1.0, INVITE_TEXT),
         StateChanged(1.0, Phase.INVITING, "user_in_personal_space"),
     ]
@@ -186,7 +107,7 @@ def test_no_invitation_until_every_service_is_ready() -> None:
     state, cmds = feed(initial_state(PAPER), [EMPTY, seen(1.0), seen(1.5)])
     assert state.phase is Phase.IDLE and not arm(cmds)
     state, cmds = step(state, ServicesReady(2.0))
-    assert arm(cmds) == [ArmCommand(2.0, "invite")]
+    assert arm(cmds) == [MoveArms(2.0, "invite")]
 
 
 def test_no_invitation_outside_personal_space() -> None:
@@ -208,7 +129,7 @@ def test_closing_needs_the_user_to_start_walking_in_after_the_question() -> None
 def test_contact_before_the_arms_close_goes_straight_to_hugging() -> None:
     state, _ = feed(initial_state(PAPER), [*INVITE, *APPROACH, ContactOn(3.0, has_baseline=True)])
     assert state.phase is Phase.CLOSING
-    state, cmds = step(state, ArmEvent(6.0, "closed"))
+    state, cmds = step(state, ArmsReport(6.0, "closed"))
     assert phases(cmds) == [Phase.HUGGING]
 
 
@@ -216,15 +137,15 @@ def test_contact_before_the_arms_close_goes_straight_to_hugging() -> None:
 
 
 def test_discrete_response_then_ignore_window() -> None:
-    state = hugging()
+    model = model_with(rub=ONLY_PAT)
+    state = hugging(model=model)
     t0 = HUG_T + 0.2
     state, cmds = step(state, GestureDetected(t0, "rub"))
     [d] = decisions(cmds)
     assert (d.trigger_action, d.mode, d.excluded, d.index) == ("rub", "discrete", (), 0)
-    assert d.probabilities == PAPER.probabilities("rub")
+    assert d.probabilities == model.probabilities("rub") and d.chosen == "pat"
     assert state.phase is Phase.ROBOT_GESTURE
-    if d.chosen != "hold":
-        assert arm(cmds) == [ArmCommand(t0, "gesture", {"gesture": d.chosen})]
+    assert arm(cmds) == [MoveArms(t0, "gesture", {"gesture": "pat"})]
     # Successive windows of the same long rub (and a pat) are ignored up to 2.4 s ...
     state, cmds = feed(state, detections("rub", t0 + 0.2, t0 + 2.2))
     state, more = step(state, GestureDetected(t0 + 2.4, "pat"))
@@ -237,7 +158,7 @@ def test_discrete_response_then_ignore_window() -> None:
 
 
 def test_ignore_window_is_configurable() -> None:
-    state = hugging(BehaviorSettings(ignore_s=1.0))
+    state = hugging(HugRules(ignore_s=1.0))
     state, _ = step(state, GestureDetected(HUG_T + 0.2, "pat"))
     state, cmds = feed(state, detections("pat", HUG_T + 0.4, HUG_T + 1.2))
     assert len(decisions(cmds)) == 1
@@ -263,14 +184,14 @@ def test_squeeze_answered_with_rub_is_a_discrete_gesture() -> None:
     state = hugging(model=model_with(squeeze=ONLY_RUB))
     state, cmds = step(state, GestureDetected(HUG_T + 0.2, "squeeze"))
     assert state.phase is Phase.ROBOT_GESTURE
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.2, "gesture", {"gesture": "rub"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.2, "gesture", {"gesture": "rub"})]
     assert decisions(cmds)[0].mode == "modal"
 
 
 def test_rub_answered_with_squeeze_is_fixed_length() -> None:
     state = hugging(model=model_with(rub=ONLY_SQUEEZE))
     state, cmds = step(state, GestureDetected(HUG_T + 0.2, "rub"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.2, "gesture", {"gesture": "squeeze"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.2, "gesture", {"gesture": "squeeze"})]
     assert state.phase is Phase.ROBOT_GESTURE
 
 
@@ -282,13 +203,13 @@ def test_squeeze_is_held_while_the_user_squeezes_and_stops_on_hold() -> None:
     t0 = HUG_T + 0.2
     state, cmds = step(state, GestureDetected(t0, "squeeze"))
     assert decisions(cmds)[0].mode == "modal"
-    assert arm(cmds) == [ArmCommand(t0, "squeeze_start")]
+    assert arm(cmds) == [MoveArms(t0, "squeeze_start")]
     assert state.phase is Phase.SQUEEZING
     # Held for as long as the user squeezes (here 8 s): never a timed, blocking squeeze.
     state, cmds = feed(state, detections("squeeze", t0 + 0.2, t0 + 8.0))
     assert cmds == () and state.phase is Phase.SQUEEZING
     state, cmds = step(state, GestureDetected(t0 + 8.2, "hold"))
-    assert arm(cmds) == [ArmCommand(t0 + 8.2, "squeeze_stop")]
+    assert arm(cmds) == [MoveArms(t0 + 8.2, "squeeze_stop")]
     assert phases(cmds) == [Phase.HUGGING]
 
 
@@ -320,7 +241,7 @@ def test_layered_gesture_has_its_window_and_the_squeeze_goes_on() -> None:
     model = model_with(squeeze=ONLY_SQUEEZE, pat=ONLY_RUB)
     state = reach(Phase.SQUEEZING, model=model)
     state, cmds = step(state, GestureDetected(HUG_T + 0.4, "pat"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.4, "gesture", {"gesture": "rub"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.4, "gesture", {"gesture": "rub"})]
     state, cmds = feed(state, detections("pat", HUG_T + 0.6, HUG_T + 2.8))
     assert cmds == () and state.phase is Phase.SQUEEZING
     state, cmds = step(state, GestureDetected(HUG_T + 3.0, "hold"))
@@ -338,7 +259,7 @@ def test_continuous_hold_gives_a_proactive_draw_from_the_hold_row() -> None:
     state, cmds = step(state, GestureDetected(t0 + 1.6, "hold"))
     [d] = decisions(cmds)
     assert (d.trigger_action, d.mode, d.chosen) == ("hold", "proactive", "rub")
-    assert arm(cmds) == [ArmCommand(t0 + 1.6, "gesture", {"gesture": "rub"})]
+    assert arm(cmds) == [MoveArms(t0 + 1.6, "gesture", {"gesture": "rub"})]
 
 
 def test_proactive_draws_use_the_papers_hold_row() -> None:
@@ -350,7 +271,7 @@ def test_proactive_draws_use_the_papers_hold_row() -> None:
 def test_proactive_squeeze_is_a_fixed_length_gesture() -> None:
     state = hugging(model=model_with(hold=ONLY_SQUEEZE))
     state, cmds = feed(state, detections("hold", HUG_T + 0.2, HUG_T + 1.8))
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.8, "gesture", {"gesture": "squeeze"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 1.8, "gesture", {"gesture": "squeeze"})]
     assert state.phase is Phase.ROBOT_GESTURE
 
 
@@ -386,16 +307,16 @@ def test_contact_off_releases_in_every_state(phase: Phase) -> None:
     state = reach(phase, GUARD0)
     t = HUG_T + 0.3
     state, cmds = step(state, ContactOff(t))
-    assert arm(cmds, "release") == [ArmCommand(t, "release", {"reason": "contact_off"})]
+    assert arm(cmds, "release") == [MoveArms(t, "release", {"reason": "contact_off"})]
     assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
 
 
 @pytest.mark.parametrize("phase", ALL_PHASES)
 def test_torque_release_releases_in_every_state_despite_the_guard(phase: Phase) -> None:
-    state = reach(phase, BehaviorSettings(regrip_guard_s=0.8))
+    state = reach(phase, HugRules(regrip_guard_s=0.8))
     t = HUG_T + 0.3
-    state, cmds = step(state, ArmEvent(t, "released", {"reason": "torque"}))
-    assert arm(cmds) == [ArmCommand(t, "release", {"reason": "torque"})]
+    state, cmds = step(state, ArmsReport(t, "released", {"reason": "torque"}))
+    assert arm(cmds) == [MoveArms(t, "release", {"reason": "torque"})]
     assert state.phase in (Phase.IDLE, Phase.FAULT)
 
 
@@ -411,23 +332,23 @@ def test_after_a_release_wait_for_the_arms_and_for_the_user_to_leave() -> None:
     assert phases(cmds) == [Phase.RELEASING]
     state, cmds = feed(state, [seen(HUG_T + 1.5), GestureDetected(HUG_T + 1.6, "squeeze")])
     assert cmds == ()
-    state, cmds = step(state, ArmEvent(HUG_T + 3.0, "released", {"reason": "command"}))
+    state, cmds = step(state, ArmsReport(HUG_T + 3.0, "released", {"reason": "command"}))
     assert cmds == (StateChanged(HUG_T + 3.0, Phase.IDLE, "released:command"),)
     state, cmds = feed(state, [seen(HUG_T + 3.2), seen(HUG_T + 4.0)])
     assert cmds == ()  # the same user, still close: no new invitation
     state, cmds = feed(state, [seen(HUG_T + 5.0, in_personal_space=False), seen(HUG_T + 9.0)])
-    assert arm(cmds) == [ArmCommand(HUG_T + 9.0, "invite")]
+    assert arm(cmds) == [MoveArms(HUG_T + 9.0, "invite")]
 
 
 def test_arms_at_rest_also_ends_a_release() -> None:
     state, _ = step(hugging(GUARD0), ContactOff(HUG_T + 1.0))
-    state, cmds = step(state, ArmEvent(HUG_T + 3.0, "at_rest"))
+    state, cmds = step(state, ArmsReport(HUG_T + 3.0, "at_rest"))
     assert phases(cmds) == [Phase.IDLE] and not arm(cmds)
 
 
 def test_a_late_release_answer_does_not_cancel_an_invitation() -> None:
     state = reach(Phase.INVITING)
-    state, cmds = step(state, ArmEvent(2.0, "released", {"reason": "command"}))
+    state, cmds = step(state, ArmsReport(2.0, "released", {"reason": "command"}))
     assert cmds == () and state.phase is Phase.INVITING
 
 
@@ -435,7 +356,7 @@ def test_a_late_release_answer_does_not_cancel_an_invitation() -> None:
 
 
 def test_short_contact_off_is_a_regrip() -> None:
-    state = hugging(BehaviorSettings(regrip_guard_s=0.5, stale_after_s=None))
+    state = hugging(HugRules(regrip_guard_s=0.5, stale_after_s=0.0))
     t = HUG_T + 1.0
     state, cmds = feed(state, [ContactOff(t), Tick(t + 0.2), ContactOn(t + 0.4), Tick(t + 0.6)])
     assert not released(cmds) and state.phase is Phase.HUGGING
@@ -444,23 +365,23 @@ def test_short_contact_off_is_a_regrip() -> None:
 
 
 def test_long_contact_off_releases_when_the_guard_ends() -> None:
-    state = hugging(BehaviorSettings(regrip_guard_s=0.5))
+    state = hugging(HugRules(regrip_guard_s=0.5))
     t = HUG_T + 1.0
     state, cmds = feed(state, [ContactOff(t), Tick(t + 0.25), Tick(t + 0.45)])
     assert cmds == ()
     state, cmds = step(state, Tick(t + 0.5))
-    assert arm(cmds) == [ArmCommand(t + 0.5, "release", {"reason": "contact_off"})]
+    assert arm(cmds) == [MoveArms(t + 0.5, "release", {"reason": "contact_off"})]
     assert phases(cmds) == [Phase.RELEASING]
 
 
 def test_guard_zero_is_the_papers_release_at_once() -> None:
-    _, cmds = step(hugging(BehaviorSettings.paper()), ContactOff(HUG_T + 1.0))
+    _, cmds = step(hugging(HugRules.paper()), ContactOff(HUG_T + 1.0))
     assert released(cmds)
 
 
 def test_default_guard_is_a_short_fraction_of_a_second() -> None:
-    assert 0.3 <= BehaviorSettings().regrip_guard_s <= 0.8
-    assert BehaviorSettings.paper().regrip_guard_s == 0.0
+    assert 0.3 <= HugRules().regrip_guard_s <= 0.8
+    assert HugRules.paper().regrip_guard_s == 0.0
 
 
 def test_no_gestures_are_answered_while_the_hands_are_off() -> None:
@@ -470,8 +391,8 @@ def test_no_gestures_are_answered_while_the_hands_are_off() -> None:
 
 
 def test_torque_release_is_never_delayed_by_the_guard() -> None:
-    state, _ = step(hugging(BehaviorSettings(regrip_guard_s=0.8)), ContactOff(HUG_T + 1.0))
-    state, cmds = step(state, ArmEvent(HUG_T + 1.1, "released", {"reason": "torque"}))
+    state, _ = step(hugging(HugRules(regrip_guard_s=0.8)), ContactOff(HUG_T + 1.0))
+    state, cmds = step(state, ArmsReport(HUG_T + 1.1, "released", {"reason": "torque"}))
     assert released(cmds) and state.phase is Phase.IDLE
 
 
@@ -479,11 +400,11 @@ def test_torque_release_is_never_delayed_by_the_guard() -> None:
 
 
 def test_invitation_times_out_and_waits_for_the_user_to_leave() -> None:
-    state = reach(Phase.INVITING, BehaviorSettings(invite_timeout_s=30.0))
+    state = reach(Phase.INVITING, HugRules(invite_timeout_s=30.0))
     state, cmds = feed(state, [seen(20.0), Tick(30.9)])
     assert cmds == ()
     state, cmds = step(state, Tick(31.0))
-    assert arm(cmds) == [ArmCommand(31.0, "rest", {"reason": "invite_timeout"})]
+    assert arm(cmds) == [MoveArms(31.0, "rest", {"reason": "invite_timeout"})]
     assert phases(cmds) == [Phase.IDLE]
     state, cmds = feed(state, [seen(32.0), seen(40.0)])
     assert cmds == ()
@@ -497,7 +418,7 @@ def test_invitation_ends_when_the_user_leaves() -> None:
 
 
 def test_paper_settings_wait_forever() -> None:
-    state = reach(Phase.INVITING, BehaviorSettings.paper())
+    state = reach(Phase.INVITING, HugRules.paper())
     state, cmds = feed(state, [UserGone(5.0), Tick(1000.0), seen(1001.0)])
     assert cmds == () and state.phase is Phase.INVITING
 
@@ -506,41 +427,51 @@ def test_paper_settings_wait_forever() -> None:
 
 
 def test_stale_perception_releases() -> None:
-    state = hugging(BehaviorSettings(stale_after_s=1.0))
+    state = hugging(HugRules(stale_after_s=1.0))
     state, cmds = feed(state, [GestureDetected(HUG_T + 0.2, "hold"), Tick(HUG_T + 1.2)])
     assert cmds == ()
     state, cmds = step(state, Tick(HUG_T + 1.25))
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.25, "release", {"reason": "stale:perception"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 1.25, "release", {"reason": "stale:perception"})]
 
 
-def test_stale_input_from_the_shell_releases() -> None:
-    _, cmds = step(hugging(), StaleInput(HUG_T + 0.5, "chest"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "stale:chest"})]
+@pytest.mark.parametrize("phase", sorted(HOLDING))
+def test_stale_input_from_the_shell_releases_in_every_holding_phase(phase: Phase) -> None:
+    """The shell's stale input (a bad chest board) lets go of anyone held, squeezed too."""
+    state, cmds = step(reach(phase), StaleInput(HUG_T + 0.5, "chest"))
+    assert arm(cmds) == [MoveArms(HUG_T + 0.5, "release", {"reason": "stale:chest"})]
+    assert state.phase is Phase.RELEASING
+
+
+@pytest.mark.parametrize("phase", sorted(set(Phase) - HOLDING))
+def test_stale_input_outside_a_hug_moves_nothing(phase: Phase) -> None:
+    state = reach(phase)
+    after, cmds = step(state, StaleInput(HUG_T + 0.5, "chest"))
+    assert not arm(cmds) and after.phase is phase
 
 
 def test_paper_settings_have_no_staleness_check() -> None:
-    _, cmds = step(hugging(BehaviorSettings.paper()), Tick(HUG_T + 100.0))
+    _, cmds = step(hugging(HugRules.paper()), Tick(HUG_T + 100.0))
     assert cmds == ()
 
 
 def test_nobody_to_hug_after_closing_releases() -> None:
-    state = reach(Phase.EMBRACED, BehaviorSettings(contact_timeout_s=10.0))
+    state = reach(Phase.EMBRACED, HugRules(contact_timeout_s=10.0))
     state, cmds = step(state, Tick(15.9))
     assert cmds == ()
     state, cmds = step(state, Tick(16.0))
-    assert arm(cmds) == [ArmCommand(16.0, "release", {"reason": "no_contact"})]
+    assert arm(cmds) == [MoveArms(16.0, "release", {"reason": "no_contact"})]
 
 
 def test_service_lost_during_a_hug_releases_then_faults() -> None:
     state, cmds = step(hugging(), ServiceLost(HUG_T + 0.5, "perception"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "service_lost:perception"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.5, "release", {"reason": "service_lost:perception"})]
     assert phases(cmds) == [Phase.FAULT]
     state, cmds = feed(state, [GestureDetected(HUG_T + 1.2, "squeeze"), seen(HUG_T + 2.0)])
     assert not arm(cmds, "invite") and not phases(cmds)
     state, cmds = step(state, ServicesReady(HUG_T + 5.0))
     assert cmds == ()  # ready is a flag: FAULT is left on a Tick
     state, cmds = step(state, Tick(HUG_T + 5.05))
-    assert arm(cmds) == [ArmCommand(HUG_T + 5.05, "rest", {"reason": "fault_cleared"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 5.05, "rest", {"reason": "fault_cleared"})]
     assert phases(cmds) == [Phase.IDLE]
     state, cmds = feed(state, [seen(HUG_T + 5.5), seen(HUG_T + 6.0)])
     assert cmds == ()  # the user has not left yet
@@ -550,14 +481,14 @@ def test_service_lost_during_a_hug_releases_then_faults() -> None:
 
 def test_service_lost_while_inviting_opens_the_arms() -> None:
     state, cmds = step(reach(Phase.INVITING), ServiceLost(3.0, "vision"))
-    assert arm(cmds) == [ArmCommand(3.0, "release", {"reason": "service_lost:vision"})]
+    assert arm(cmds) == [MoveArms(3.0, "release", {"reason": "service_lost:vision"})]
     assert state.phase is Phase.FAULT
 
 
 def test_service_lost_when_idle_still_sends_a_release() -> None:
     state, cmds = step(reach(Phase.IDLE), ServiceLost(3.0, "arms"))
     assert cmds == (
-        ArmCommand(3.0, "release", {"reason": "service_lost:arms"}),
+        MoveArms(3.0, "release", {"reason": "service_lost:arms"}),
         StateChanged(3.0, Phase.FAULT, "service_lost:arms"),
     )
     state, cmds = step(state, ServicesReady(4.0))
@@ -567,18 +498,18 @@ def test_service_lost_when_idle_still_sends_a_release() -> None:
 
 
 def test_arm_fault_releases() -> None:
-    state, cmds = step(reach(Phase.SQUEEZING), ArmEvent(HUG_T + 1.0, "fault", {"code": 3}))
+    state, cmds = step(reach(Phase.SQUEEZING), ArmsReport(HUG_T + 1.0, "fault", {"code": 3}))
     assert released(cmds) and state.phase is Phase.FAULT
 
 
 def test_arm_refusing_the_embrace_releases() -> None:
-    state, cmds = step(reach(Phase.CLOSING), ArmEvent(2.5, "refused", {"command": "embrace"}))
+    state, cmds = step(reach(Phase.CLOSING), ArmsReport(2.5, "refused", {"command": "embrace"}))
     assert released(cmds) and state.phase is Phase.RELEASING
 
 
 def test_an_invite_refused_by_the_arms_ends_the_invitation() -> None:
-    state, cmds = step(reach(Phase.INVITING), ArmEvent(2.5, "refused", {"command": "invite"}))
-    assert arm(cmds) == [ArmCommand(2.5, "rest", {"reason": "arm_refused"})]
+    state, cmds = step(reach(Phase.INVITING), ArmsReport(2.5, "refused", {"command": "invite"}))
+    assert arm(cmds) == [MoveArms(2.5, "rest", {"reason": "arm_refused"})]
     assert state.phase is Phase.IDLE
     state, cmds = feed(state, [seen(3.0), seen(4.0)])
     assert cmds == ()  # not invited again while the same person stands there
@@ -598,14 +529,14 @@ def _releases(cmds: Sequence[Command]) -> list[tuple[float, object]]:
 def test_a_release_is_resent_until_the_arms_answer() -> None:
     t = HUG_T + 1.0
     state, cmds = step(hugging(GUARD0), ContactOff(t))
-    assert arm(cmds) == [ArmCommand(t, "release", {"reason": "contact_off"})]
+    assert arm(cmds) == [MoveArms(t, "release", {"reason": "contact_off"})]
     state, cmds = feed(state, _ticks(t + 0.05, t + 1.2))
     assert arm(cmds) == [
-        ArmCommand(t + 0.5, "release", {"reason": "contact_off", "retry": 1}),
-        ArmCommand(t + 1.0, "release", {"reason": "contact_off", "retry": 2}),
+        MoveArms(t + 0.5, "release", {"reason": "contact_off", "retry": 1}),
+        MoveArms(t + 1.0, "release", {"reason": "contact_off", "retry": 2}),
     ]
     assert state.phase is Phase.RELEASING
-    state, cmds = step(state, ArmEvent(t + 1.3, "released", {"reason": "command"}))
+    state, cmds = step(state, ArmsReport(t + 1.3, "released", {"reason": "command"}))
     assert phases(cmds) == [Phase.IDLE] and not arm(cmds)
     state, cmds = feed(state, _ticks(t + 1.35, t + 10.0, 0.25))
     assert cmds == ()  # answered: no more releases
@@ -614,13 +545,13 @@ def test_a_release_is_resent_until_the_arms_answer() -> None:
 @pytest.mark.parametrize(
     "answer",
     [
-        ArmEvent(0.0, "released", {"reason": "command"}),
-        ArmEvent(0.0, "released", {"reason": "torque"}),
-        ArmEvent(0.0, "released", {}),
-        ArmEvent(0.0, "at_rest"),
+        ArmsReport(0.0, "released", {"reason": "command"}),
+        ArmsReport(0.0, "released", {"reason": "torque"}),
+        ArmsReport(0.0, "released", {}),
+        ArmsReport(0.0, "at_rest"),
     ],
 )
-def test_any_release_or_at_rest_acknowledges(answer: ArmEvent) -> None:
+def test_any_release_or_at_rest_acknowledges(answer: ArmsReport) -> None:
     state, _ = feed(hugging(GUARD0), [ContactOff(HUG_T + 1.0), Tick(HUG_T + 1.6)])
     state, _ = step(state, replace(answer, t=HUG_T + 2.0))
     assert state.phase is Phase.IDLE and state.release_sent is None
@@ -646,24 +577,24 @@ def test_a_release_nobody_answers_faults_loudly_and_keeps_releasing() -> None:
     assert state.phase is Phase.RELEASING
     state, cmds = step(state, Tick(t + 3.0))
     assert cmds == (
-        ArmCommand(t + 3.0, "release", {"reason": "release_unacknowledged"}),
+        MoveArms(t + 3.0, "release", {"reason": "release_unacknowledged"}),
         StateChanged(t + 3.0, Phase.FAULT, "release_unacknowledged"),
     )
     assert not state.arms_ok  # the ready services alone do not end this fault
     state, cmds = feed(state, _ticks(t + 3.05, t + 6.0))
     assert _releases(cmds) == [(t + 4.0, 1), (t + 5.0, 2), (t + 6.0, 3)]  # every fault_retry_s
     assert state.phase is Phase.FAULT
-    state, cmds = step(state, ArmEvent(t + 6.2, "released", {"reason": "command"}))
+    state, cmds = step(state, ArmsReport(t + 6.2, "released", {"reason": "command"}))
     assert cmds == () and state.phase is Phase.FAULT  # opening is not yet at rest
-    state, cmds = step(state, ArmEvent(t + 7.0, "at_rest"))
+    state, cmds = step(state, ArmsReport(t + 7.0, "at_rest"))
     assert cmds == () and state.arms_ok and state.release_sent is None
     state, cmds = step(state, Tick(t + 7.05))
-    assert arm(cmds) == [ArmCommand(t + 7.05, "rest", {"reason": "fault_cleared"})]
+    assert arm(cmds) == [MoveArms(t + 7.05, "rest", {"reason": "fault_cleared"})]
     assert phases(cmds) == [Phase.IDLE]
 
 
 def test_release_timings_are_settings() -> None:
-    config = BehaviorSettings(regrip_guard_s=0.0, release_retry_s=0.2, release_ack_timeout_s=1.0)
+    config = HugRules(regrip_guard_s=0.0, release_retry_s=0.2, release_ack_timeout_s=1.0)
     state, _ = step(hugging(config), ContactOff(HUG_T + 1.0))
     state, cmds = feed(state, _ticks(HUG_T + 1.05, HUG_T + 1.95))
     assert [r for _, r in _releases(cmds)] == [1, 2, 3, 4]
@@ -676,14 +607,14 @@ def test_release_timings_are_settings() -> None:
 
 def test_an_arm_fault_with_every_service_alive_is_not_permanent() -> None:
     """The reproduced trap: ServicesReady, then an arm fault; readiness never changes again."""
-    state, cmds = feed(reach(Phase.IDLE), [ArmEvent(1.0, "fault", {"reason": "left feedback"})])
-    assert arm(cmds) == [ArmCommand(1.0, "release", {"reason": "arm_fault"})]
+    state, cmds = feed(reach(Phase.IDLE), [ArmsReport(1.0, "fault", {"reason": "left feedback"})])
+    assert arm(cmds) == [MoveArms(1.0, "release", {"reason": "arm_fault"})]
     state, cmds = feed(state, _ticks(1.05, 4.0))
     assert _releases(cmds) == [(2.0, 1), (3.0, 2), (4.0, 3)]  # arms still faulted: no way out
     assert state.phase is Phase.FAULT
-    state, cmds = feed(state, [ArmEvent(4.2, "released", {"reason": "command"})])
-    state, cmds = feed(state, [ArmEvent(4.6, "at_rest"), *_ticks(4.6, 5.0)])
-    assert arm(cmds) == [ArmCommand(4.6, "rest", {"reason": "fault_cleared"})]
+    state, cmds = feed(state, [ArmsReport(4.2, "released", {"reason": "command"})])
+    state, cmds = feed(state, [ArmsReport(4.6, "at_rest"), *_ticks(4.6, 5.0)])
+    assert arm(cmds) == [MoveArms(4.6, "rest", {"reason": "fault_cleared"})]
     assert phases(cmds) == [Phase.IDLE]
 
 
@@ -693,7 +624,7 @@ def test_fault_lasts_at_least_fault_hold_s() -> None:
     assert state.phase is Phase.FAULT and not arm(cmds, "rest")
     state, cmds = step(state, Tick(HUG_T + 1.5))
     assert phases(cmds) == [Phase.IDLE]
-    config = BehaviorSettings(fault_hold_s=5.0)
+    config = HugRules(fault_hold_s=5.0)
     state, _ = step(reach(Phase.HUGGING, config), ServiceLost(HUG_T + 0.5, "vision"))
     state, cmds = feed(state, [ServicesReady(HUG_T + 0.6), *_ticks(HUG_T + 0.6, HUG_T + 5.45)])
     assert state.phase is Phase.FAULT
@@ -712,7 +643,7 @@ def test_fault_waits_for_every_needed_service() -> None:
 def test_fault_stops_resending_once_the_arms_are_at_rest() -> None:
     state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
     state, cmds = feed(
-        state, [*_ticks(HUG_T + 0.55, HUG_T + 1.5), ArmEvent(HUG_T + 2.0, "at_rest")]
+        state, [*_ticks(HUG_T + 0.55, HUG_T + 1.5), ArmsReport(HUG_T + 2.0, "at_rest")]
     )
     assert _releases(cmds) == [(HUG_T + 1.5, 1)]
     _, cmds = feed(state, _ticks(HUG_T + 2.05, HUG_T + 20.0, 0.5))
@@ -724,35 +655,35 @@ def test_fault_stops_resending_once_the_arms_are_at_rest() -> None:
     [Phase.IDLE, Phase.INVITING, Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING, Phase.RELEASING],
 )
 def test_entering_fault_always_sends_release(phase: Phase) -> None:
-    state, cmds = step(reach(phase), ArmEvent(HUG_T + 0.5, "fault"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "release", {"reason": "arm_fault"})]
+    state, cmds = step(reach(phase), ArmsReport(HUG_T + 0.5, "fault"))
+    assert arm(cmds) == [MoveArms(HUG_T + 0.5, "release", {"reason": "arm_fault"})]
     assert state.phase is Phase.FAULT and state.await_user_leave
 
 
 def test_an_arm_fault_while_in_fault_releases_again_until_at_rest() -> None:
     state, _ = step(reach(Phase.HUGGING), ServiceLost(HUG_T + 0.5, "vision"))
-    state, _ = feed(state, [ArmEvent(HUG_T + 1.0, "at_rest"), ServicesReady(HUG_T + 1.1)])
-    state, cmds = step(state, ArmEvent(HUG_T + 1.2, "fault"))
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.2, "release", {"reason": "arm_fault"})]
+    state, _ = feed(state, [ArmsReport(HUG_T + 1.0, "at_rest"), ServicesReady(HUG_T + 1.1)])
+    state, cmds = step(state, ArmsReport(HUG_T + 1.2, "fault"))
+    assert arm(cmds) == [MoveArms(HUG_T + 1.2, "release", {"reason": "arm_fault"})]
     state, cmds = feed(state, _ticks(HUG_T + 1.25, HUG_T + 2.2))
     assert state.phase is Phase.FAULT and _releases(cmds) == [(HUG_T + 2.2, 1)]
-    _, cmds = feed(state, [ArmEvent(HUG_T + 2.5, "at_rest"), Tick(HUG_T + 2.5)])
+    _, cmds = feed(state, [ArmsReport(HUG_T + 2.5, "at_rest"), Tick(HUG_T + 2.5)])
     assert phases(cmds) == [Phase.IDLE]
 
 
 def test_a_restarted_arms_service_forgets_the_old_fault() -> None:
     """A new arms process at rest answers release without at_rest: it must not hold FAULT."""
-    state, _ = step(reach(Phase.HUGGING), ArmEvent(HUG_T + 0.5, "fault"))
+    state, _ = step(reach(Phase.HUGGING), ArmsReport(HUG_T + 0.5, "fault"))
     state, _ = feed(state, [ServiceLost(HUG_T + 1.0, "arms"), ServicesReady(HUG_T + 4.0)])
-    _, cmds = feed(state, [ArmEvent(HUG_T + 4.1, "released", {"reason": "command"})])
+    _, cmds = feed(state, [ArmsReport(HUG_T + 4.1, "released", {"reason": "command"})])
     _, cmds = step(_, Tick(HUG_T + 4.2))
     assert phases(cmds) == [Phase.IDLE] and arm(cmds, "rest")
 
 
 def test_a_fault_never_invites_the_person_still_close() -> None:
     state, _ = step(reach(Phase.IDLE), seen(1.0, in_personal_space=False))
-    state, _ = step(state, ArmEvent(1.5, "fault"))
-    state, _ = feed(state, [seen(2.0), ArmEvent(2.5, "at_rest"), Tick(2.6)])
+    state, _ = step(state, ArmsReport(1.5, "fault"))
+    state, _ = feed(state, [seen(2.0), ArmsReport(2.5, "at_rest"), Tick(2.6)])
     assert state.phase is Phase.IDLE
     state, cmds = feed(state, [seen(3.0), seen(4.0)])
     assert cmds == ()
@@ -768,9 +699,9 @@ def test_closing_that_never_finishes_releases() -> None:
     state, cmds = feed(state, [*_ticks(2.05, 21.55, 0.5), Tick(21.95)])
     assert cmds == ()
     state, cmds = step(state, Tick(22.0))
-    assert arm(cmds) == [ArmCommand(22.0, "release", {"reason": "closing_timeout"})]
+    assert arm(cmds) == [MoveArms(22.0, "release", {"reason": "closing_timeout"})]
     assert phases(cmds) == [Phase.RELEASING]
-    state = reach(Phase.CLOSING, BehaviorSettings(closing_timeout_s=8.0))
+    state = reach(Phase.CLOSING, HugRules(closing_timeout_s=8.0))
     _, cmds = step(state, Tick(10.0))
     assert arm(cmds, "release")
 
@@ -788,7 +719,7 @@ def test_a_silent_status_releases_in_every_holding_phase(phase: Phase, service: 
     state, cmds = feed(state, _ticks(t, t + 2.5))
     assert not released(cmds) and state.phase in HOLDING
     state, cmds = step(state, Tick(t + 2.55))
-    assert arm(cmds) == [ArmCommand(t + 2.55, "release", {"reason": f"stale:{service}"})]
+    assert arm(cmds) == [MoveArms(t + 2.55, "release", {"reason": f"stale:{service}"})]
     assert phases(cmds)[-1] is Phase.RELEASING
 
 
@@ -806,10 +737,10 @@ def test_status_staleness_needs_a_first_status_and_watches_only_hold_needs() -> 
     state = reach(Phase.EMBRACED, NO_STALE)
     _, cmds = feed(state, [StatusSeen(6.1, "vision"), Tick(15.0)])
     assert cmds == ()  # vision is not in hold_needs; the others were never seen
-    config = BehaviorSettings(stale_after_s=None, hold_needs=("vision",), status_stale_s=1.0)
+    config = HugRules(stale_after_s=0.0, hold_needs=("vision",), status_stale_s=1.0)
     state = reach(Phase.EMBRACED, config)
     _, cmds = feed(state, [StatusSeen(6.1, "sensor"), StatusSeen(6.1, "vision"), Tick(7.2)])
-    assert arm(cmds) == [ArmCommand(7.2, "release", {"reason": "stale:vision"})]
+    assert arm(cmds) == [MoveArms(7.2, "release", {"reason": "stale:vision"})]
 
 
 def test_no_invitation_while_a_status_is_silent() -> None:
@@ -825,11 +756,11 @@ def test_a_silent_status_ends_an_invitation() -> None:
     state, _ = feed(initial_state(PAPER), [StatusSeen(0.9, "perception"), *INVITE])
     assert state.phase is Phase.INVITING
     state, cmds = step(state, Tick(3.5))
-    assert arm(cmds) == [ArmCommand(3.5, "rest", {"reason": "stale:perception"})]
+    assert arm(cmds) == [MoveArms(3.5, "rest", {"reason": "stale:perception"})]
 
 
 def test_the_new_safety_rules_stay_on_in_paper_mode() -> None:
-    paper, default = BehaviorSettings.paper(), BehaviorSettings()
+    paper, default = HugRules.paper(), HugRules()
     for name in (
         "closing_timeout_s",
         "release_retry_s",
@@ -842,10 +773,10 @@ def test_the_new_safety_rules_stay_on_in_paper_mode() -> None:
         assert getattr(paper, name) == getattr(default, name), name
     state, _ = step(reach(Phase.HUGGING, paper), StatusSeen(HUG_T + 0.2, "sensor"))
     _, cmds = step(state, Tick(HUG_T + 3.0))
-    assert arm(cmds) == [ArmCommand(HUG_T + 3.0, "release", {"reason": "stale:sensor"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 3.0, "release", {"reason": "stale:sensor"})]
     state = reach(Phase.CLOSING, paper)
     _, cmds = step(state, Tick(22.0))
-    assert arm(cmds) == [ArmCommand(22.0, "release", {"reason": "closing_timeout"})]
+    assert arm(cmds) == [MoveArms(22.0, "release", {"reason": "closing_timeout"})]
 
 
 # ------------------------------------------------------------------- a (re)started behavior
@@ -858,7 +789,7 @@ def test_a_fresh_behavior_invites_nobody_until_its_space_was_seen_empty() -> Non
     state, cmds = feed(state, [ServicesReady(0.0), *(seen(0.1 * i) for i in range(1, 30))])
     assert cmds == () and state.phase is Phase.IDLE
     state, cmds = feed(state, [seen(3.0, in_personal_space=False), seen(3.5)])
-    assert arm(cmds) == [ArmCommand(3.5, "invite")]
+    assert arm(cmds) == [MoveArms(3.5, "invite")]
 
 
 # ---------------------------------------------------------------------------- determinism
@@ -895,17 +826,17 @@ def test_behavior_holder_matches_step() -> None:
 
 def test_settings_are_validated() -> None:
     with pytest.raises(ValueError, match="regrip_guard_s"):
-        BehaviorSettings(regrip_guard_s=-0.1)
+        HugRules(regrip_guard_s=-0.1)
     with pytest.raises(ValueError, match="invite_timeout_s"):
-        BehaviorSettings(invite_timeout_s=math.inf)
+        HugRules(invite_timeout_s=math.inf)
     with pytest.raises(ValueError, match="height_samples"):
-        BehaviorSettings(height_samples=0)
+        HugRules(height_samples=0)
     with pytest.raises(ValueError, match="cannot be turned off"):
-        BehaviorSettings(closing_timeout_s=0.0)
+        HugRules(closing_timeout_s=0.0)
     with pytest.raises(ValueError, match="release_retry_s"):
-        BehaviorSettings(release_retry_s=math.nan)
+        HugRules(release_retry_s=math.nan)
     with pytest.raises(ValueError, match="fault_hold_s"):
-        BehaviorSettings(fault_hold_s=-1.0)
+        HugRules(fault_hold_s=-1.0)
 
 
 def test_unknown_gesture_labels_are_refused() -> None:
@@ -916,75 +847,28 @@ def test_unknown_gesture_labels_are_refused() -> None:
 # ------------------------------------------------------------------ no state traps a person
 
 
-def _events(t0: float) -> st.SearchStrategy[list[Event]]:
-    labels = st.sampled_from(GESTURES)
-    kinds = st.sampled_from(
-        ["accepted", "refused", "invite_reached", "closed", "gesture_started", "gesture_finished",
-         "released", "at_rest", "fault"]
-    )  # fmt: skip
-    reasons = st.sampled_from(["command", "torque"])
-    height = st.none() | st.floats(1.2, 2.1)
-    rare = st.one_of(
-        st.builds(lambda: ServicesReady(0.0)),
-        st.builds(lambda n: ServiceLost(0.0, n), st.sampled_from(["arms", "perception"])),
-        st.builds(lambda w: StaleInput(0.0, w), st.sampled_from(["chest", "perception"])),
-        st.builds(lambda n: StatusSeen(0.0, n), st.sampled_from(["sensor", "arms", "vision"])),
-        st.builds(lambda k, r: ArmEvent(0.0, k, {"reason": r}), kinds, reasons),
-    )
-    user = st.builds(
-        lambda p, a, s, h: UserSeen(0.0, p, 1.0, h, a, s),
-        st.booleans(), st.booleans(), st.booleans(), height,
-    )  # fmt: skip
-    common = st.one_of(
-        user,
-        st.builds(lambda: UserGone(0.0)),
-        st.builds(lambda b: ContactOn(0.0, b), st.booleans()),
-        st.builds(lambda: ContactOff(0.0)),
-        st.builds(lambda g: GestureDetected(0.0, g), labels),
-        st.builds(lambda g: GestureDetected(0.0, g), labels),
-        st.builds(lambda: ArmEvent(0.0, "closed")),
-        st.builds(lambda: Tick(0.0)),
-    )
-    makers = st.one_of(*[common] * 6, rare)
-    gaps = st.floats(0.0, 1.5)
-    timed = st.lists(st.tuples(gaps, makers), max_size=40)
-
-    def stamp(pairs: list[tuple[float, Event]]) -> list[Event]:
-        out: list[Event] = []
-        t = t0
-        for gap, ev in pairs:
-            t += gap
-            out.append(replace(ev, t=t))
-        return out
-
-    return timed.map(stamp)
-
-
 START = st.sampled_from(
     [Phase.IDLE, Phase.INVITING, Phase.CLOSING, Phase.EMBRACED, Phase.HUGGING, Phase.SQUEEZING]
 )
-SETTINGS = st.sampled_from([BehaviorSettings(), GUARD0, BehaviorSettings.paper()])
+SETTINGS = st.sampled_from([HugRules(), GUARD0, HugRules.paper()])
 
 
-def _assert_release_is_at_hand(state: BehaviorState, t: float) -> None:
+def _assert_release_is_at_hand(state: HugMemory, t: float) -> None:
     """A release event from this state yields a release command in the same step."""
-    after_torque, cmds = step(state, ArmEvent(t, "released", {"reason": "torque"}))
+    after_torque, cmds = step(state, ArmsReport(t, "released", {"reason": "torque"}))
     assert released(cmds)
     assert after_torque.phase in (Phase.IDLE, Phase.FAULT)
     guard = state.settings.regrip_guard_s
-    after_off, cmds = step(state, ContactOff(t))
-    if guard == 0:
-        assert released(cmds)
-    elif not released(cmds):  # held through a possible re-grip, and no longer
-        assert after_off.phase in HOLDING
-        _, cmds = step(after_off, Tick(t + guard))
-        assert released(cmds)
+    after_off, at_once = step(state, ContactOff(t))
+    _, after_guard = step(after_off, Tick(t + guard))
+    # At once, or held through a possible re-grip by the guard, and no longer than that.
+    assert released(at_once) or (guard > 0 and after_off.phase in HOLDING and released(after_guard))
     guard_free = replace(state, settings=replace(state.settings, regrip_guard_s=0.0))
     _, cmds = step(guard_free, ContactOff(t))
     assert released(cmds)
 
 
-def _assert_no_dead_end(state: BehaviorState, t: float) -> None:
+def _assert_no_dead_end(state: HugMemory, t: float) -> None:
     """RELEASING re-sends and faults without an answer; FAULT has a way out once the cause
     is gone (services ready, arms at rest, the hold time over), and leaves with a rest."""
     s = state.settings
@@ -997,7 +881,7 @@ def _assert_no_dead_end(state: BehaviorState, t: float) -> None:
             after, cmds = step(state, Tick(max(t, state.release_sent + s.fault_retry_s)))
             assert released(cmds) or (after.phase is Phase.IDLE and arm(cmds, "rest"))
         late = max(t, state.since + s.fault_hold_s)
-        events: list[Event] = [ServicesReady(t), ArmEvent(t, "at_rest"), Tick(late)]
+        events: list[Event] = [ServicesReady(t), ArmsReport(t, "at_rest"), Tick(late)]
         after, cmds = feed(state, events)
         assert after.phase is Phase.IDLE and arm(cmds, "rest")
 
@@ -1005,18 +889,16 @@ def _assert_no_dead_end(state: BehaviorState, t: float) -> None:
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(START, SETTINGS, st.integers(0, 2**32), st.data())
 def test_no_reachable_state_can_trap_a_person(
-    start: Phase, config: BehaviorSettings, seed: int, data: st.DataObject
+    start: Phase, config: HugRules, seed: int, data: st.DataObject
 ) -> None:
     model = SQUEEZER if start is Phase.SQUEEZING else PAPER
     state = reach(start, config, model, seed)
     _assert_release_is_at_hand(state, HUG_T + 0.1)
-    for event in data.draw(_events(HUG_T + 0.1)):
+    for event in data.draw(hug_events(HUG_T + 0.1)):
         state, cmds = step(state, event)
         changes = phases(cmds)
-        if changes:
-            assert changes[-1] is state.phase
-        if released(cmds):
-            assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
+        assert not changes or changes[-1] is state.phase  # the last change is the phase
+        assert not released(cmds) or state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
         _assert_release_is_at_hand(state, event.t + 0.05)
         _assert_no_dead_end(state, event.t + 0.05)
 
@@ -1030,4 +912,4 @@ def test_a_silent_perception_heartbeat_releases_within_half_a_second(phase: Phas
     state, cmds = feed(state, [HeartbeatSeen(t, "perception"), *_ticks(t, t + 0.5)])
     assert not released(cmds)
     state, cmds = step(state, Tick(t + 0.55))
-    assert arm(cmds) == [ArmCommand(t + 0.55, "release", {"reason": "stale:perception"})]
+    assert arm(cmds) == [MoveArms(t + 0.55, "release", {"reason": "stale:perception"})]

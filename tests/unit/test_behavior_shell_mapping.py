@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -14,14 +14,24 @@ import pytest
 from common import messages as msg
 from common.cli import main
 from common.config import ConfigError, Source, load
+from common.fields import Scalar
 from common.keys import Keys
 from services.behavior import core, eq3, mapping
-from services.behavior.shell import (
-    BehaviorServiceSettings,
-    BehaviorShell,
+from services.behavior.rules import CONVENIENCES, HugRules
+from services.behavior.settings import (
+    RULE_FIELDS,
+    BehaviorSettings,
     build_model,
-    core_settings,
+    hug_rules,
     prepare,
+)
+from services.behavior.shell import BehaviorShell
+from tests.helpers.behavior_world import (
+    arm_event,
+    chest_status,
+    contact_event,
+    service_status,
+    user_observation,
 )
 
 PAPER = eq3.load_model()
@@ -54,38 +64,21 @@ def test_gesture_estimate_keeps_label_time_and_probabilities() -> None:
     )
 
 
-def _user(present: bool, **kw: object) -> msg.UserObservation:
-    fields: dict[str, object] = dict(
-        seq=1,
-        t=3.0,
-        present=present,
-        track_id=4 if present else -1,
-        distance_m=1.2 if present else None,
-        height_m=1.71 if present else None,
-        speed_mps=0.3,
-        approaching=True,
-        in_personal_space=True,
-        bbox=(10, 20, 100, 400),
-    )
-    fields.update(kw)
-    return msg.UserObservation(**fields)  # type: ignore[arg-type]
+def _user(present: bool) -> msg.UserObservation:
+    return user_observation(1, 3.0, present, approaching=present, height_m=1.71, distance_m=1.2)
 
 
 def test_user_observation_maps_to_user_seen_or_gone() -> None:
     assert mapping.user_event(_user(True)) == core.UserSeen(
         3.0, True, distance_m=1.2, height_m=1.71, approaching=True, in_personal_space=True
     )
-    assert mapping.user_event(_user(False, approaching=False)) == core.UserGone(3.0)
+    assert mapping.user_event(_user(False)) == core.UserGone(3.0)
 
 
 @pytest.mark.parametrize("kind", msg.ARM_EVENT_KINDS)
 def test_every_arm_event_kind_reaches_the_core(kind: str) -> None:
     m = msg.ArmEvent(seq=1, t=2.0, command_id="abc-b3", kind=kind, detail={"reason": "torque"})
-    assert mapping.arm_event(m) == core.ArmEvent(2.0, kind, {"reason": "torque"})  # type: ignore[arg-type]
-
-
-def test_arm_event_kinds_of_message_and_core_agree() -> None:
-    assert set(msg.ARM_EVENT_KINDS) == set(core.ArmEventKind.__args__)  # type: ignore[attr-defined]
+    assert mapping.arm_event(m) == core.ArmsReport(2.0, kind, {"reason": "torque"})  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("action", msg.WIZARD_ACTIONS)
@@ -95,34 +88,26 @@ def test_wizard_requests_map_to_triggers(action: str) -> None:
     assert set(msg.WIZARD_ACTIONS) == set(core.WIZARD_ACTIONS)
 
 
-def _status(
-    connected: bool = True, rate_low: bool = False, rate_high: bool = False
-) -> msg.SensorStatus:
-    return msg.SensorStatus(
-        seq=1,
-        t=1.0,
-        port="/dev/ttyACM0",
-        connected=connected,
-        rate_hz=22.5 if rate_low else 90.0 if rate_high else 45.0,
-        rate_low=rate_low,
-        rate_high=rate_high,
-        samples=100,
-        parse_errors={},
-    )
-
-
 def test_chest_problems_are_named() -> None:
-    assert mapping.chest_problem(_status()) is None
-    assert "disconnected" in str(mapping.chest_problem(_status(connected=False)))
-    assert "22.5 Hz" in str(mapping.chest_problem(_status(rate_low=True)))
-    assert "high (90.0 Hz)" in str(mapping.chest_problem(_status(rate_high=True)))
+    assert mapping.chest_problem(chest_status(1, 1.0)) is None
+    assert "disconnected" in str(mapping.chest_problem(chest_status(1, 1.0, connected=False)))
+    assert "22.5 Hz" in str(mapping.chest_problem(chest_status(1, 1.0, rate_low=True)))
+    assert "high (90.0 Hz)" in str(mapping.chest_problem(chest_status(1, 1.0, rate_high=True)))
+
+
+@pytest.mark.parametrize(
+    "bad", [{"connected": False}, {"rate_low": True}, {"rate_high": True}], ids=str
+)
+def test_a_chest_problem_is_stale_input_to_the_core(bad: dict[str, bool]) -> None:
+    assert mapping.chest_event(chest_status(1, 1.5, **bad)) == core.StaleInput(1.5, "chest")
+    assert mapping.chest_event(chest_status(2, 2.0)) is None
 
 
 # --------------------------------------------------------------------------- commands → messages
 
 
 def test_arm_commands_get_a_unique_id_per_run_and_sequence() -> None:
-    c = core.ArmCommand(8.0, "embrace", {"height_m": 1.7})
+    c = core.MoveArms(8.0, "embrace", {"height_m": 1.7})
     a = mapping.arm_command_message(c, 1, "f00d01")
     b = mapping.arm_command_message(c, 2, "f00d01")
     other_run = mapping.arm_command_message(c, 1, "beef02")
@@ -132,7 +117,7 @@ def test_arm_commands_get_a_unique_id_per_run_and_sequence() -> None:
 
 
 def test_release_reason_travels_in_the_params() -> None:
-    m = mapping.arm_command_message(core.ArmCommand(1.0, "release", {"reason": "torque"}), 5, "r")
+    m = mapping.arm_command_message(core.MoveArms(1.0, "release", {"reason": "torque"}), 5, "r")
     assert m.params == {"reason": "torque"} and m.kind == "release"
 
 
@@ -145,14 +130,14 @@ def test_speech_and_state_messages() -> None:
 
 
 def _decision_from_a_hug(label: eq3.Gesture) -> core.Decision:
-    b = core.Behavior(PAPER, core.BehaviorSettings(stale_after_s=None), seed=4)
+    b = core.Behavior(PAPER, HugRules(stale_after_s=0.0), seed=4)
     events: list[core.Event] = [
         core.ServicesReady(0.0),
         core.UserGone(0.5),  # the personal space seen empty once
         core.UserSeen(0.9, True, 1.0, 1.7, False, True),  # invited
         core.UserSeen(1.0, True, 1.0, 1.7, False, True),  # standing, thinking it over
         core.UserSeen(1.1, True, 1.0, 1.7, True, True),  # starts walking in: consent
-        core.ArmEvent(3.0, "closed"),
+        core.ArmsReport(3.0, "closed"),
         core.ContactOn(4.0, has_baseline=True),
         core.GestureDetected(4.2, label),
     ]
@@ -288,6 +273,47 @@ def test_ready_when_every_needed_service_is_alive_and_lost_when_one_goes() -> No
     assert r.update("perception", True) == "ready"
 
 
+def _arms_status(phase: str, fault: str = "") -> msg.ServiceStatus:
+    detail: dict[str, Scalar] = {"phase": phase, **({"fault": fault} if fault else {})}
+    return msg.ServiceStatus(
+        seq=1,
+        t=1.0,
+        service="arms",
+        state="running",
+        uptime_s=1.0,
+        received=0,
+        published=0,
+        dropped_invalid=0,
+        dropped_overflow=0,
+        handler_errors=0,
+        detail=detail,
+    )
+
+
+def test_alive_arms_waiting_for_their_driver_do_not_make_the_set_ready() -> None:
+    """The start-up race: the arms' token is up before their driver's first feedback; an
+    invitation then would be refused while the visitor hears it."""
+    r = mapping.Readiness.of(("perception", "vision", "arms"), gated=("arms",))
+    for name in ("perception", "vision", "arms"):
+        assert r.update(name, True) is None
+    assert r.waiting == {"arms": "no status yet"}
+    waiting = mapping.arms_problem(_arms_status("fault", "waiting for joint feedback"))
+    assert waiting == "fault: waiting for joint feedback"
+    assert r.status("arms", waiting) is None and not r.ready
+    assert r.status("arms", mapping.arms_problem(_arms_status("rest"))) == "ready"
+    assert r.status("arms", waiting) is None and r.ready  # later faults come as ArmEvents
+    assert r.update("arms", False) == "lost"
+    assert r.update("arms", True) is None  # a new arms process must say so again
+    assert r.status("arms", None) == "ready"
+
+
+def test_only_a_fault_keeps_the_arms_waiting() -> None:
+    assert mapping.arms_problem(_arms_status("stopped")) is None  # it waits for our rest
+    assert mapping.arms_problem(_arms_status("embraced")) is None
+    bare = replace(_arms_status("rest"), detail={})
+    assert mapping.arms_problem(bare) is None
+
+
 def test_nothing_needed_is_ready_at_once_and_only_once() -> None:
     r = mapping.Readiness.of(())
     assert r.check() and not r.check()
@@ -296,39 +322,52 @@ def test_nothing_needed_is_ready_at_once_and_only_once() -> None:
 # ----------------------------------------------------------------------------------- settings
 
 
-def _settings(env: dict[str, str] | None = None, **over: str) -> BehaviorServiceSettings:
+def _settings(env: dict[str, str] | None = None, **over: str) -> BehaviorSettings:
     source = Source(env=env or {}, overrides={"behavior": over}, overrides_are_text=True)
-    return load(BehaviorServiceSettings, "behavior", source)
+    return load(BehaviorSettings, "behavior", source)
 
 
 def test_defaults_are_the_cores_defaults_with_the_papers_model() -> None:
     s = _settings()
-    assert core_settings(s) == core.BehaviorSettings()
+    assert hug_rules(s) == HugRules()
     assert build_model(s) == PAPER
     assert s.needed == ("perception", "vision", "arms")
     assert not s.wizard and s.tick_hz >= 10
 
 
 def test_paper_mode_is_huggiebot_3_exactly_unless_overridden() -> None:
-    assert core_settings(_settings(paper_mode="true")) == core.BehaviorSettings.paper()
-    guarded = core_settings(_settings(paper_mode="true", regrip_guard_s="0.3"))
-    assert guarded == replace(core.BehaviorSettings.paper(), regrip_guard_s=0.3)
+    assert hug_rules(_settings(paper_mode="true")) == HugRules.paper()
+    guarded = hug_rules(_settings(paper_mode="true", regrip_guard_s="0.3"))
+    assert guarded == replace(HugRules.paper(), regrip_guard_s=0.3)
 
 
-def test_zero_turns_a_safeguard_off() -> None:
-    c = core_settings(
+def test_zero_turns_a_safeguard_off_and_none_is_the_modes_default() -> None:
+    off = hug_rules(
         _settings(
             regrip_guard_s="0", invite_timeout_s="0", stale_after_s="0", contact_timeout_s="0"
         )
     )
-    assert (c.regrip_guard_s, c.invite_timeout_s, c.stale_after_s, c.contact_timeout_s) == (
-        0.0,
-        None,
-        None,
-        None,
-    )
-    c = core_settings(_settings(invite_timeout_s="12", stale_after_s="2.5"))
+    assert [getattr(off, n) for n in CONVENIENCES] == [0.0, 0.0, 0.0, 0.0]
+    assert [getattr(off, n) for n in CONVENIENCES] == [
+        getattr(HugRules.paper(), n) for n in CONVENIENCES
+    ]
+    c = hug_rules(_settings(invite_timeout_s="12", stale_after_s="2.5"))
     assert (c.invite_timeout_s, c.stale_after_s) == (12.0, 2.5)
+    assert (c.regrip_guard_s, c.contact_timeout_s) == (0.5, 10.0)  # not set: the mode's
+
+
+def test_the_sections_rule_settings_are_the_cores_fields_with_its_defaults() -> None:
+    """One shape: every rule setting is a HugRules field of the same name; not set (None) it
+    takes the mode's value, and a set one has the core's default."""
+    section, rules = fields(BehaviorSettings), {f.name for f in fields(HugRules)}
+    shell_only = {"ratings", "eta", "m", "seed", "needed", "paper_mode", "tick_hz"}
+    assert set(RULE_FIELDS) == {f.name for f in section} - shell_only
+    assert set(RULE_FIELDS) <= rules
+    for f in section:
+        if f.name in RULE_FIELDS:
+            assert f.default in (None, getattr(HugRules(), f.name)), f.name
+    assert {f.name for f in section if f.default is None} - shell_only == set(CONVENIENCES)
+    assert all(v is not None for v in vars(HugRules()).values())  # the core has no None
 
 
 def test_the_safety_rules_are_settings_and_stay_on_in_paper_mode() -> None:
@@ -341,13 +380,13 @@ def test_the_safety_rules_are_settings_and_stay_on_in_paper_mode() -> None:
         "HUGGIEBOT_BEHAVIOR_STATUS_STALE_S": "4",
         "HUGGIEBOT_BEHAVIOR_HOLD_NEEDS": "sensor,arms",
     }
-    c = core_settings(_settings(env))
+    c = hug_rules(_settings(env))
     assert (c.closing_timeout_s, c.release_retry_s, c.release_ack_timeout_s) == (12.0, 0.25, 2.0)
     assert (c.fault_retry_s, c.fault_hold_s, c.status_stale_s) == (0.5, 3.0, 4.0)
     assert c.hold_needs == ("sensor", "arms")
-    paper = core_settings(_settings(env, paper_mode="true"))
+    paper = hug_rules(_settings(env, paper_mode="true"))
     assert (paper.closing_timeout_s, paper.hold_needs) == (12.0, ("sensor", "arms"))
-    assert paper.stale_after_s is None  # the convenience is off, the safety rules are not
+    assert paper.stale_after_s == 0.0  # the convenience is off, the safety rules are not
 
 
 @pytest.mark.parametrize(
@@ -373,7 +412,7 @@ def test_settings_come_from_the_environment() -> None:
             "HUGGIEBOT_BEHAVIOR_M": "inf",
         }
     )
-    assert s.wizard and core_settings(s).wizard
+    assert s.wizard and hug_rules(s).wizard
     assert s.needed == ("perception", "arms", "wizard") and s.seed == 42
     assert math.isinf(build_model(s).m)
     assert prepare(s).seed == 42 and prepare(_settings()).seed >= 0
@@ -513,7 +552,7 @@ class Clock:
 
 def _shell(wizard: bool = False) -> tuple[BehaviorShell, FakeService, Clock]:
     service, clock = FakeService(), Clock()
-    prepared = prepare(BehaviorServiceSettings(seed=1, needed=(), wizard=wizard))
+    prepared = prepare(BehaviorSettings(seed=1, needed=(), wizard=wizard))
     shell = BehaviorShell(
         service,  # type: ignore[arg-type]
         prepared,
@@ -559,22 +598,6 @@ def test_the_safe_action_releases_without_the_core() -> None:
     assert (m.kind, m.params, m.id) == ("release", {"reason": "behavior_failure"}, "abc123-b1")
 
 
-def _service_status(service: str, t: float) -> msg.ServiceStatus:
-    return msg.ServiceStatus(
-        seq=1,
-        t=t,
-        service=service,
-        state="running",
-        uptime_s=1.0,
-        received=0,
-        published=0,
-        dropped_invalid=0,
-        dropped_overflow=0,
-        handler_errors=0,
-        detail={},
-    )
-
-
 @pytest.mark.parametrize("wizard", [True, False])
 def test_every_operator_request_is_answered_on_the_bus(wizard: bool) -> None:
     shell, service, _ = _shell(wizard=wizard)
@@ -595,7 +618,7 @@ def test_every_operator_request_is_answered_on_the_bus(wizard: bool) -> None:
 def test_statuses_of_hold_needs_reach_the_core_and_our_own_is_skipped() -> None:
     shell, _, _ = _shell()
     for name in ("sensor", "vision", "behavior"):
-        shell.on_status(_service_status(name, 1_700_000_100.0), f"huggie/status/{name}")
+        shell.on_status(service_status(1, 1_700_000_100.0, name), f"huggie/status/{name}")
     assert shell.behavior.state.status_seen == (("sensor", 1_700_000_100.0),)
     assert shell.handled == 1
 
@@ -629,8 +652,46 @@ def test_a_status_stamped_in_the_future_cannot_hide_a_silent_service() -> None:
     the status still counts once, but its bad stamp does not keep the service fresh."""
     shell, _, clock = _shell()
     now = shell.clock.now(clock.mono)
-    shell.on_status(_service_status("sensor", now + 60.0), "huggie/status/sensor")
+    shell.on_status(service_status(1, now + 60.0, "sensor"), "huggie/status/sensor")
     [(name, seen)] = shell.behavior.state.status_seen
     assert name == "sensor" and seen < now + 1.0
     clock.mono += 3.0
     assert core.silent_services(shell.behavior.state, shell.clock.now(clock.mono)) == ("sensor",)
+
+
+def _into_a_hug(shell: BehaviorShell, service: FakeService) -> float:
+    """Through the shell's own handlers, as the bus would call them; the time it took hold."""
+    k, t = service.keys, shell.wall()
+    on = {key: handler for key, (handler, _) in service.subscriptions.items()}
+    shell.start()  # nothing needed: ready at once
+    for dt, present, approaching in ((0.1, False, False), (0.2, True, False), (0.3, True, False)):
+        on[k.vision_user](user_observation(1, t + dt, present, approaching=approaching), "")
+    on[k.vision_user](user_observation(2, t + 0.4, True, approaching=True), "")
+    on[k.arms_event](arm_event(3, t + 0.5, "closed"), "")
+    on[k.perception_contact](contact_event(4, t + 0.6, True), "")
+    assert shell.phase is core.Phase.HUGGING
+    return t + 0.6
+
+
+@pytest.mark.parametrize(
+    "bad", [{"connected": False}, {"rate_low": True}, {"rate_high": True}], ids=str
+)
+def test_a_chest_problem_during_a_hug_releases(bad: dict[str, bool]) -> None:
+    """The chest board's status reaches the core: unusable chest data lets go at once."""
+    shell, service, _ = _shell()
+    t = _into_a_hug(shell, service)
+    handler, critical = service.subscriptions[service.keys.chest_status]
+    arms = service.publishers[service.keys.arms_command].sent
+    handler(chest_status(5, t + 0.1), "")
+    assert [m.kind for m in arms] == ["invite", "embrace"] and shell.chest_problem is None
+    handler(chest_status(6, t + 0.2, **bad), "")
+    assert (arms[-1].kind, arms[-1].params) == ("release", {"reason": "stale:chest"})
+    assert shell.phase is core.Phase.RELEASING and shell.chest_problem and critical
+
+
+def test_a_chest_problem_outside_a_hug_moves_nothing() -> None:
+    shell, service, _ = _shell()
+    handler, _ = service.subscriptions[service.keys.chest_status]
+    handler(chest_status(1, shell.wall(), rate_low=True), "")
+    assert not service.publishers[service.keys.arms_command].sent
+    assert shell.phase is core.Phase.IDLE and "22.5 Hz" in str(shell.chest_problem)

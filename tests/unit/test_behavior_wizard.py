@@ -13,15 +13,13 @@ from services.behavior import eq3
 from services.behavior.core import (
     WIZARD_ACTIONS,
     Answer,
-    ArmCommand,
-    ArmEvent,
-    BehaviorSettings,
-    BehaviorState,
+    ArmsReport,
     Command,
     ContactOff,
     Decision,
-    Event,
-    GestureDetected,
+    HugMemory,
+    HugRules,
+    MoveArms,
     Phase,
     ServiceLost,
     Tick,
@@ -31,7 +29,8 @@ from services.behavior.core import (
     step,
 )
 from services.behavior.wizard import HELP, Keymap, keys_of
-from tests.unit.test_behavior_core import (
+from tests.helpers.behavior_events import operator_events
+from tests.helpers.behavior_script import (
     HUG_T,
     PAPER,
     SCRIPT,
@@ -44,18 +43,16 @@ from tests.unit.test_behavior_core import (
     released,
 )
 
-WIZ = BehaviorSettings(wizard=True, stale_after_s=None)  # these hugs send no perception stream
+WIZ = HugRules(wizard=True, stale_after_s=0.0)  # these hugs send no perception stream
 
 
-def wizard_hug(config: BehaviorSettings = WIZ) -> BehaviorState:
+def wizard_hug(config: HugRules = WIZ) -> HugMemory:
     state, _ = feed(initial_state(PAPER, config, seed=1), SCRIPT[Phase.HUGGING])
     assert state.phase is Phase.HUGGING
     return state
 
 
-def ask(
-    state: BehaviorState, t: float, action: WizardAction
-) -> tuple[BehaviorState, tuple[Command, ...]]:
+def ask(state: HugMemory, t: float, action: WizardAction) -> tuple[HugMemory, tuple[Command, ...]]:
     return step(state, WizardTrigger(t, action, "ana"))
 
 
@@ -91,7 +88,7 @@ def test_a_gesture_request_is_a_fixed_gesture_with_a_replayable_record(
     action: WizardAction,
 ) -> None:
     state, cmds = ask(wizard_hug(), HUG_T + 0.5, action)
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.5, "gesture", {"gesture": action})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.5, "gesture", {"gesture": action})]
     [d] = decisions(cmds)
     assert d.probabilities == {g: float(g == action) for g in eq3.GESTURES}
     assert d.draw == 0.0 and d.excluded == ()
@@ -133,7 +130,7 @@ def test_held_squeeze_starts_and_stops_on_request() -> None:
 def test_rub_during_a_held_squeeze_is_layered_on_it() -> None:
     state, _ = ask(wizard_hug(), HUG_T + 0.5, "squeeze_start")
     state, cmds = ask(state, HUG_T + 1.0, "rub")
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.0, "gesture", {"gesture": "rub"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 1.0, "gesture", {"gesture": "rub"})]
     assert state.phase is Phase.SQUEEZING
     state, cmds = ask(state, HUG_T + 1.2, "squeeze_stop")  # stopping is always allowed
     assert [c.kind for c in arm(cmds)] == ["squeeze_stop"]
@@ -182,17 +179,17 @@ def test_a_squeeze_can_be_stopped_while_the_hands_are_off() -> None:
 def test_release_ends_a_wizard_gesture_at_once(action: WizardAction) -> None:
     state, _ = ask(wizard_hug(), HUG_T + 0.5, action)
     state, cmds = ask(state, HUG_T + 0.7, "release")
-    assert arm(cmds) == [ArmCommand(HUG_T + 0.7, "release", {"reason": "wizard"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 0.7, "release", {"reason": "wizard"})]
     assert state.phase is Phase.RELEASING
 
 
 def test_an_operators_release_is_resent_until_the_arms_answer() -> None:
     state, _ = ask(wizard_hug(), HUG_T + 0.5, "release")
     state, cmds = feed(state, [Tick(HUG_T + 0.8), Tick(HUG_T + 1.0)])
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.0, "release", {"reason": "wizard", "retry": 1})]
+    assert arm(cmds) == [MoveArms(HUG_T + 1.0, "release", {"reason": "wizard", "retry": 1})]
     state, cmds = ask(state, HUG_T + 1.2, "release")  # asked again: sent again at once
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.2, "release", {"reason": "wizard"})]
-    state, _ = step(state, ArmEvent(HUG_T + 1.4, "released", {"reason": "command"}))
+    assert arm(cmds) == [MoveArms(HUG_T + 1.2, "release", {"reason": "wizard"})]
+    state, _ = step(state, ArmsReport(HUG_T + 1.4, "released", {"reason": "command"}))
     assert state.phase is Phase.IDLE
 
 
@@ -243,7 +240,7 @@ def test_torque_and_contact_off_still_release_during_wizard_gestures(
     action: WizardAction,
 ) -> None:
     state, _ = ask(wizard_hug(), HUG_T + 0.5, action)
-    after, cmds = step(state, ArmEvent(HUG_T + 0.6, "released", {"reason": "torque"}))
+    after, cmds = step(state, ArmsReport(HUG_T + 0.6, "released", {"reason": "torque"}))
     assert released(cmds) and after.phase is Phase.IDLE
     after, _ = step(state, ContactOff(HUG_T + 0.6))
     _, cmds = step(after, Tick(HUG_T + 0.6 + WIZ.regrip_guard_s))
@@ -251,11 +248,11 @@ def test_torque_and_contact_off_still_release_during_wizard_gestures(
 
 
 def test_stale_perception_releases_a_wizard_squeeze() -> None:
-    state, _ = ask(wizard_hug(BehaviorSettings(wizard=True)), HUG_T + 0.5, "squeeze_start")
+    state, _ = ask(wizard_hug(HugRules(wizard=True)), HUG_T + 0.5, "squeeze_start")
     state, cmds = step(state, Tick(HUG_T + 0.9))
     assert state.phase is Phase.SQUEEZING
     _, cmds = step(state, Tick(HUG_T + 1.1))
-    assert arm(cmds) == [ArmCommand(HUG_T + 1.1, "release", {"reason": "stale:perception"})]
+    assert arm(cmds) == [MoveArms(HUG_T + 1.1, "release", {"reason": "stale:perception"})]
 
 
 def test_service_lost_during_a_wizard_squeeze_faults() -> None:
@@ -264,42 +261,17 @@ def test_service_lost_during_a_wizard_squeeze_faults() -> None:
     assert released(cmds) and phases(cmds)[-1] is Phase.FAULT
 
 
-def _wizard_events(t0: float) -> st.SearchStrategy[list[Event]]:
-    actions = st.sampled_from(WIZARD_ACTIONS)
-    labels = st.sampled_from(eq3.GESTURES)
-    event: st.SearchStrategy[Event] = st.one_of(
-        st.builds(lambda a: WizardTrigger(0.0, a), actions),
-        st.builds(lambda a: WizardTrigger(0.0, a), actions),
-        st.builds(lambda g: GestureDetected(0.0, g), labels),
-        st.builds(lambda: ContactOff(0.0)),
-        st.builds(lambda: Tick(0.0)),
-    )
-    pairs = st.lists(st.tuples(st.floats(0.0, 1.2), event), max_size=30)
-
-    def stamp(items: list[tuple[float, Event]]) -> list[Event]:
-        out: list[Event] = []
-        t = t0
-        for gap, ev in items:
-            t += gap
-            out.append(replace(ev, t=t))
-        return out
-
-    return pairs.map(stamp)
-
-
-CONFIGS = [WIZ, BehaviorSettings(wizard=True), replace(BehaviorSettings.paper(), wizard=True)]
+CONFIGS = [WIZ, HugRules(wizard=True), replace(HugRules.paper(), wizard=True)]
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(CONFIGS), st.data())
-def test_no_operator_sequence_can_trap_a_person(
-    config: BehaviorSettings, data: st.DataObject
-) -> None:
+def test_no_operator_sequence_can_trap_a_person(config: HugRules, data: st.DataObject) -> None:
     state = wizard_hug(config)
-    for event in data.draw(_wizard_events(HUG_T + 0.1)):
+    for event in data.draw(operator_events(HUG_T + 0.1)):
         state, cmds = step(state, event)
         assert all(c.mode == "wizard" for c in cmds if isinstance(c, Decision))
-        probe, out = step(state, ArmEvent(event.t + 0.01, "released", {"reason": "torque"}))
+        probe, out = step(state, ArmsReport(event.t + 0.01, "released", {"reason": "torque"}))
         assert released(out) and probe.phase in (Phase.IDLE, Phase.FAULT)
 
 

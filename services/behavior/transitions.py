@@ -1,0 +1,300 @@
+"""The hug state machine of HuggieBot 3.0 (paper §06, Fig. robot_state_diagram) as a pure function.
+
+``step(state, event) -> (state, commands)``: no bus, no clock, no threads. Time comes only from
+``event.t`` (message time, seconds), so a replay at any speed gives the same decisions.
+
+    IDLE --user in personal space, all services ready--> INVITING   (arms up, "Can I have a hug?")
+    INVITING --user starts approaching--> CLOSING                   (embrace at averaged height)
+    CLOSING --arms closed--> EMBRACED --ContactOn with baseline--> HUGGING
+    HUGGING --rub/pat (or squeeze answered by rub/pat)--> ROBOT_GESTURE --2.5 s--> HUGGING
+    HUGGING --squeeze answered by squeeze--> SQUEEZING --hold detected--> HUGGING
+    HUGGING --1.5 s of hold--> proactive gesture (ROBOT_GESTURE) or nothing (drawn hold)
+    any --contact off (held through a short re-grip) / arms let go (torque)--> release at once
+    RELEASING --arms released / at rest--> IDLE, which invites again only once the user has left
+    RELEASING --no answer within release_ack_timeout_s--> FAULT (release re-sent meanwhile)
+    any --needed service lost / arm fault--> FAULT (release sent) --cause gone--> IDLE (rest sent)
+
+This module holds the step and the rules of the approach, the contact and the arms' reports;
+the others are each in their own module: ``timers`` (what expires), ``release`` (letting go and
+the fault state), ``gestures`` (Eq. 3 answers), ``wizard_rules`` (the operator's requests).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Final
+
+from common.messages import ArmCommandKind
+from services.behavior.eq3 import ResponseModel
+from services.behavior.events import (
+    ArmsReport,
+    ContactOff,
+    ContactOn,
+    Event,
+    GestureDetected,
+    HeartbeatSeen,
+    ServiceLost,
+    ServicesReady,
+    StaleInput,
+    StatusSeen,
+    Tick,
+    UserGone,
+    UserSeen,
+    WizardTrigger,
+)
+from services.behavior.gestures import on_gesture
+from services.behavior.memory import HugMemory, Out, goto, initial_state, silent_services
+from services.behavior.outputs import Command, MoveArms, Say
+from services.behavior.phases import HOLDING, IN_HUG, Phase
+from services.behavior.release import (
+    end_invite,
+    enter_fault,
+    no_pending_release,
+    on_tick,
+    opened,
+    pending_release,
+    release_now,
+)
+from services.behavior.rules import HugRules
+from services.behavior.timers import advance
+from services.behavior.wizard_rules import on_wizard
+
+ARMS_SERVICE: Final = "arms"
+"""The service that sends the ArmEvents; losing it forgets its arm fault (a new one reports its
+own), so a restarted arms process that starts at rest cannot hold FAULT forever."""
+
+
+def step(state: HugMemory, event: Event) -> tuple[HugMemory, tuple[Command, ...]]:
+    """Advance the timers to ``event.t``, then handle the event."""
+    state = _note_input(state, event)
+    state, timed = advance(state, event.t)
+    state, handled = _dispatch(state, event)
+    return state, (*timed, *handled)
+
+
+def _dispatch(state: HugMemory, event: Event) -> Out:
+    match event:
+        case ServicesReady(t=t):
+            return _on_ready(state, t)
+        case ServiceLost(t=t, name=name):
+            state = replace(state, ready=False, arms_ok=state.arms_ok or name == ARMS_SERVICE)
+            return enter_fault(state, t, f"service_lost:{name}")
+        case UserSeen():
+            return _on_user(state, event)
+        case UserGone(t=t):
+            return _on_user(state, UserSeen(t=t, present=False))
+        case ContactOn(t=t, has_baseline=has_baseline):
+            return _on_contact_on(state, t, has_baseline)
+        case ContactOff(t=t):
+            return _on_contact_off(state, t)
+        case GestureDetected(t=t, label=label):
+            return on_gesture(state, t, label)
+        case ArmsReport():
+            return _on_arms(state, event)
+        case StaleInput(t=t, which=which):
+            return _on_stale(state, t, which)
+        case WizardTrigger():
+            return on_wizard(state, event)
+        case Tick(t=t):
+            return on_tick(state, t)
+        case StatusSeen() | HeartbeatSeen():
+            return state, []  # noted before the timers ran (_note_input)
+
+
+def _note_input(state: HugMemory, event: Event) -> HugMemory:
+    """A perception message during a hug proves perception (and the chest behind it) alive;
+    a status proves its service's worker alive, at the status's own time."""
+    if isinstance(event, StatusSeen):
+        return _note_status(state, event)
+    if isinstance(event, HeartbeatSeen):
+        seen = dict(state.heartbeat_seen)
+        seen[event.service] = event.t
+        return replace(state, heartbeat_seen=tuple(sorted(seen.items())))
+    if state.phase in IN_HUG and isinstance(event, GestureDetected | ContactOn | ContactOff):
+        return replace(state, last_input_t=event.t)
+    return state
+
+
+def _note_status(state: HugMemory, ev: StatusSeen) -> HugMemory:
+    if ev.service not in state.settings.hold_needs:
+        return state
+    seen = dict(state.status_seen)
+    seen[ev.service] = ev.t  # the latest one, not the largest t: one bad stamp cannot linger
+    return replace(state, status_seen=tuple(sorted(seen.items())))
+
+
+# -------------------------------------------------------------------- services and the user
+
+
+def _on_ready(state: HugMemory, t: float) -> Out:
+    """Readiness is a flag; FAULT is left on a Tick (``release.on_tick``), never here."""
+    return _maybe_invite(replace(state, ready=True), t)
+
+
+def _on_user(state: HugMemory, ev: UserSeen) -> Out:
+    in_space = ev.present and ev.in_personal_space
+    rising = ev.present and ev.approaching and not state.user_approaching
+    state = replace(
+        _note_height(state, ev),
+        user_in_space=in_space,
+        user_approaching=ev.present and ev.approaching,
+        await_user_leave=state.await_user_leave and in_space,
+    )
+    if state.phase is Phase.IDLE:
+        return _maybe_invite(state, ev.t)
+    if state.phase is Phase.INVITING:
+        if not ev.present and state.settings.end_invite_on_user_gone:
+            return end_invite(state, ev.t, "user_gone")
+        if rising:
+            return _embrace(state, ev.t)
+    return state, []
+
+
+def _note_height(state: HugMemory, ev: UserSeen) -> HugMemory:
+    """Keep the last few height estimates before the embrace (Eq. 1 is noisy: average 5)."""
+    if state.phase not in (Phase.IDLE, Phase.INVITING):
+        return state
+    if not ev.present:
+        return replace(state, heights=())
+    if ev.height_m is None or not math.isfinite(ev.height_m):
+        return state
+    keep = state.settings.height_samples
+    return replace(state, heights=(*state.heights, ev.height_m)[-keep:])
+
+
+def _maybe_invite(state: HugMemory, t: float) -> Out:
+    if not (
+        state.phase is Phase.IDLE
+        and state.ready
+        and state.user_in_space
+        and not state.await_user_leave
+        and not silent_services(state, t)
+    ):
+        return state, []
+    # Consent is the user starting to walk in after the question, not walking in already.
+    state = replace(state, user_approaching=True)
+    state, changed = goto(state, Phase.INVITING, t, "user_in_personal_space")
+    invite = MoveArms(t, ArmCommandKind.INVITE)
+    return state, [invite, Say(t, state.settings.invite_text), *changed]
+
+
+def _embrace(state: HugMemory, t: float) -> Out:
+    height = sum(state.heights) / len(state.heights) if state.heights else None
+    state, changed = goto(state, Phase.CLOSING, t, "user_approaching")
+    return state, [MoveArms(t, ArmCommandKind.EMBRACE, {"height_m": height}), *changed]
+
+
+# ---------------------------------------------------------------------------------- contact
+
+
+def _on_contact_on(state: HugMemory, t: float, has_baseline: bool) -> Out:
+    state = replace(
+        state, contact=True, contact_off_since=None, baseline=state.baseline or has_baseline
+    )
+    if state.phase is Phase.EMBRACED and state.baseline:
+        return _start_hug(state, t)
+    return state, []
+
+
+def _on_contact_off(state: HugMemory, t: float) -> Out:
+    state = replace(state, contact=False)
+    if state.phase in HOLDING and state.settings.regrip_guard_s > 0:
+        # Maybe a re-grip: release only if the hands stay off for the guard time.
+        if state.contact_off_since is None:
+            state = replace(state, contact_off_since=t)
+        return state, []
+    return release_now(state, t, "contact_off")
+
+
+def _start_hug(state: HugMemory, t: float) -> Out:
+    state = replace(state, last_input_t=t, hold_since=None, ignore_until=None, gesture=None)
+    return goto(state, Phase.HUGGING, t, "baseline_taken")
+
+
+def _on_stale(state: HugMemory, t: float, which: str) -> Out:
+    if state.phase in HOLDING:
+        return release_now(state, t, f"stale:{which}")
+    return state, []
+
+
+# ----------------------------------------------------------------------- the arms' reports
+
+
+def _on_arms(state: HugMemory, ev: ArmsReport) -> Out:
+    t = ev.t
+    match ev.kind:
+        case "released":
+            return _arms_released(state, t, str(ev.detail.get("reason", "arm")))
+        case "at_rest":
+            return _at_rest(replace(state, arms_ok=True), t)
+        case "fault":
+            return _arm_fault(replace(state, arms_ok=False), t)
+        case "refused":
+            return _arm_refused(state, t)
+        case "closed" if state.phase is Phase.CLOSING:
+            if state.baseline:
+                return _start_hug(state, t)
+            return goto(state, Phase.EMBRACED, t, "arms_closed")
+        case _:
+            return state, []
+
+
+def _arms_released(state: HugMemory, t: float, reason: str) -> Out:
+    """The arms report they are open. Unless this confirms our own release, echo a release
+    command so every part agrees the hug is over (the arms answer a release with 'command')."""
+    if reason == "command" and state.phase in (Phase.IDLE, Phase.FAULT, Phase.INVITING):
+        return state, []  # a late answer to an earlier release: nothing is held
+    own = reason == "command" and state.phase is Phase.RELEASING
+    echo = MoveArms(t, ArmCommandKind.RELEASE, {"reason": reason})
+    cmds: list[Command] = [] if own else [echo]
+    if state.phase in (Phase.IDLE, Phase.FAULT):
+        return state, cmds
+    return opened(state, t, f"released:{reason}", cmds)
+
+
+def _at_rest(state: HugMemory, t: float) -> Out:
+    if state.phase is Phase.RELEASING:
+        return opened(state, t, "arms_at_rest", [])
+    if state.phase is Phase.FAULT:
+        return no_pending_release(state), []  # open and down: no more retries needed
+    return state, []
+
+
+def _arm_fault(state: HugMemory, t: float) -> Out:
+    """An arm fault; already in FAULT, release again until the arms report at_rest (a
+    faulted arm parks until it gets a release or a rest)."""
+    if state.phase is not Phase.FAULT:
+        return enter_fault(state, t, "arm_fault")
+    if state.release_sent is not None:
+        return state, []
+    state = pending_release(state, t, "arm_fault")
+    return state, [MoveArms(t, ArmCommandKind.RELEASE, {"reason": "arm_fault"})]
+
+
+def _arm_refused(state: HugMemory, t: float) -> Out:
+    if state.phase is Phase.INVITING:
+        return end_invite(state, t, "arm_refused")
+    if state.phase in (Phase.CLOSING, Phase.EMBRACED):
+        return release_now(state, t, "arm_refused")
+    return state, []
+
+
+# -------------------------------------------------------------------------- a stateful holder
+
+
+class Behavior:
+    """Holds the current state for a shell: ``commands = behavior.handle(event)``. Still no I/O."""
+
+    def __init__(
+        self,
+        model: ResponseModel,
+        settings: HugRules | None = None,
+        seed: int = 0,
+        t: float = 0.0,
+    ) -> None:
+        self.state = initial_state(model, settings, seed, t)
+
+    def handle(self, event: Event) -> tuple[Command, ...]:
+        self.state, commands = step(self.state, event)
+        return commands
