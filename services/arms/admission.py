@@ -22,7 +22,11 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-ALWAYS_TAKEN = frozenset({"release", "estop", "squeeze_stop"})
+from common.messages import ArmCommandKind
+
+ALWAYS_TAKEN = frozenset(
+    {ArmCommandKind.RELEASE, ArmCommandKind.ESTOP, ArmCommandKind.SQUEEZE_STOP}
+)
 """Commands that can only loosen the hold."""
 MEMORY = 4096
 """At most this many recent (sender, seq) pairs are remembered."""

@@ -24,7 +24,7 @@ import numpy as np
 
 from common.messages import JointCommand, JointFeedback
 from common.runtime import Service
-from services.arms.core import Feedback
+from services.arms.interface import Feedback
 from services.arms.limits import ARMS, VELOCITY_LIMIT_DPS
 from services.arms.loop import Clock
 from services.arms.plausibility import PlausibilityCheck

@@ -16,6 +16,8 @@ from services.arms.limits import SHAPE, VELOCITY_LIMITS, Pose
 
 SETTLED_DEG = 0.005
 SETTLED_DPS = 0.05
+BLEND_DEG = 3.0
+"""A waypoint this close blends into the next."""
 
 
 def wrap_deg(delta: Pose) -> Pose:
@@ -70,6 +72,11 @@ class JerkLimitedReference:
 
     def remaining(self) -> Pose:
         return self.target - self.p
+
+    def near(self, within_deg: float, mask: np.ndarray) -> bool:
+        """Every joint in ``mask`` is within ``within_deg`` of its target (a waypoint blends
+        into the next from there)."""
+        return bool((np.abs(self.remaining()) <= within_deg)[mask].all())
 
     def settled(self, mask: np.ndarray | None = None) -> bool:
         """Every joint (in ``mask``) is at its target and standing still."""

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from services.arms.limits import ELBOW, LIFT, SHOULDER, Pose, pose
+from services.arms.motion import joint_delta, wrap_deg
 from services.arms.settings import ArmsSettings
 
 REST_LEFT = (90.0, 265.0, 180.0, 0.0, 0.0, 0.0)
@@ -32,6 +33,11 @@ INWARD: Pose = pose([[0, 1, -1, 0, 0, 0], [0, -1, 1, 0, 0, 0]])
 """Sign of a joint's motion that closes the arms around the person (joints 2 and 3)."""
 UP: Pose = pose([[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
 """Sign of a joint 1 motion that raises the arm."""
+AT_POSE_DEG = 3.0
+OPEN_DEG = 2.0
+"""Raised arms no further inward than this of the hug request pose are open."""
+RAISED_DEG = 20.0
+"""An arm lifted this far above rest may be around a person; lower, it hangs at the side."""
 
 
 def mirrored(left: tuple[float, ...] | list[float]) -> Pose:
@@ -90,3 +96,16 @@ def opening_waypoints(current: Pose) -> list[Pose]:
         out.append(open_pose)
     out.append(REST.copy())
     return out
+
+
+def at_pose(current: Pose, target: Pose) -> bool:
+    return bool(np.abs(joint_delta(target, current)).max() <= AT_POSE_DEG)
+
+
+def is_open(current: Pose) -> bool:
+    """Around nobody: each arm hangs at the side, or is raised but no further in than the
+    hug request pose."""
+    raised = wrap_deg(current[:, LIFT] - REST[:, LIFT]) * UP[:, LIFT] > RAISED_DEG
+    if not raised.any():
+        return True
+    return closure_deg(current) <= OPEN_DEG

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from common.config import ConfigError, setting
+from common.options import Option
 
 
 @dataclass(frozen=True)
@@ -140,3 +141,10 @@ def check(s: ArmsSettings) -> ArmsSettings:
     if s.h_max_m <= s.h_min_m:
         raise ConfigError("[arms] h_max_m must be above h_min_m")
     return s
+
+
+OPTIONS = (
+    Option("--rate", "rate_hz", "control rate, Hz (default 100)"),
+    Option("--watchdog", "watchdog_s", "behavior silence bound, s"),
+)
+"""The command line's two shortcuts; every other setting is in the file or the environment."""

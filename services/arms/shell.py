@@ -29,20 +29,23 @@ from typing import Any
 
 import numpy as np
 
-from common import logs
-from common.config import Source, load
+from common.config import Source
 from common.fields import Scalar
 from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat
-from common.runtime import Service, ServiceSettings
+from common.runtime import Service, ServiceSpec
 from services.arms.admission import CommandGate
-from services.arms.core import ArmController, Command, Event
+from services.arms.core import ArmController
 from services.arms.driver import ArmDriver, BusDriver, combined
+from services.arms.interface import Command, Event
 from services.arms.limits import ARMS
 from services.arms.loop import Clock, FixedRateLoop, MonotonicClock
-from services.arms.settings import ArmsSettings, check
+from services.arms.settings import OPTIONS, ArmsSettings, check
 
 log = logging.getLogger("huggiebot.arms")
 BEHAVIOR = "behavior"
+
+
+SPEC = ServiceSpec("arms", ArmsSettings, OPTIONS, check=check)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -52,8 +55,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "(100 Hz) on arms/state and ArmEvents on arms/event. Settings: [arms] in the config "
         "file or HUGGIEBOT_ARMS_<SETTING> (see 'huggiebot config table')."
     )
-    parser.add_argument("--rate", dest="rate_hz", help="control rate, Hz (default 100)")
-    parser.add_argument("--watchdog", dest="watchdog_s", help="behavior silence bound, s")
+    SPEC.add_options(parser)
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ class ArmsShell:
             self._publish_event(event)
         if out.phase != self.last_phase:
             log.info("phase %s", out.phase)
-            self.last_phase = out.phase
+            self.last_phase = str(out.phase)
 
     def _command(self, msg: ArmCommand, received: float, now: float) -> list[Event]:
         """Admit (``admission``), then carry out; a refused command never reaches the core, so
@@ -159,7 +161,7 @@ class ArmsShell:
             ArmState(
                 seq=self.state_pub.next_seq(),
                 t=time.time(),
-                phase=phase,
+                phase=str(phase),
                 angles_deg=angles,
                 torques_nm=torques,
             )
@@ -188,11 +190,6 @@ class ArmsShell:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    overrides = {k: getattr(args, k) for k in ("rate_hz", "watchdog_s") if getattr(args, k, None)}
-    source = source.with_section("arms", overrides)
-    settings = ServiceSettings.load(source)
-    arms_settings = check(load(ArmsSettings, "arms", source))
-    logs.setup("arms", settings.log)
-    service = Service("arms", settings)
-    ArmsShell(service, arms_settings)
+    service, settings = SPEC.start(args, source)
+    ArmsShell(service, settings)
     return service.run()

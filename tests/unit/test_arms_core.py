@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
+from typing import Any
+from unittest import mock
 
 import numpy as np
 import pytest
 
-from common.messages import ARM_PHASES
-from services.arms import poses
+from common.messages import ARM_PHASES, ArmCommandKind, ArmPhase
+from services.arms import commands, phases, poses
 from services.arms.core import Feedback
 from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
 from services.arms.settings import ArmsSettings
@@ -118,7 +121,7 @@ def test_a_single_spike_does_not_stop_a_joint() -> None:
     spike = 15.0  # over the 6 Nm threshold, but its 3-reading mean is not
     fake(rig).extra = lambda t: torque_on(0, ELBOW, spike if abs(t - spike_at) < 0.005 else 0.0)
     rig.run(0.1)
-    assert not rig.core.stopped.any()
+    assert not rig.core.motion.on_body.any()
     closed = rig.run_until("closed", 30)
     assert closed.detail["left_elbow_nm"] < 15.0
 
@@ -453,6 +456,15 @@ def test_a_lean_back_during_an_estop_pause_opens_at_once() -> None:
     assert (outward[:, [SHOULDER, ELBOW]] > 0.2).any()
 
 
+def test_stale_feedback_from_either_arm_is_a_fault() -> None:
+    rig = embraced_rig()
+    good = fake(rig).feedback()
+    stale = dataclasses.replace(good, age_s=(0.0, S.feedback_timeout_s + 0.1))
+    out = rig.core.step(rig.now, stale)
+    assert out.phase == "fault" and not out.send
+    assert "right arm" in str(out.events[-1].detail["reason"])
+
+
 def test_implausible_feedback_is_a_fault_and_nothing_moves_until_it_stops() -> None:
     rig = embraced_rig()
     core = rig.core
@@ -497,7 +509,107 @@ def test_one_spike_seen_on_two_ticks_counts_once_in_the_contact_filter() -> None
     for stamp, torque in ((0.01, quiet), (0.02, quiet), (0.03, spike), (0.03, spike)):
         t += 0.01
         core.step(t, Feedback(angles, torque, (0.0, 0.0), stamps=(stamp, stamp)))
-    assert core.phase == "closing" and not core.stopped.any()
+    assert core.phase == "closing" and not core.motion.on_body.any()
     t += 0.01
     core.step(t, Feedback(angles, spike, (0.0, 0.0), stamps=(0.04, 0.04)))
-    assert core.stopped[0, SHOULDER]
+    assert core.motion.on_body[0, SHOULDER]
+
+
+def test_a_lean_back_while_closing_lets_go_at_once() -> None:
+    """Closing is a holding phase: one reading over the plain threshold releases there too."""
+    rig = Rig()
+    arms = fake(rig)
+    arms.contact_inward_deg = {j: 30.0 for j in INVOLVED}
+    rig.send("invite", "i")
+    rig.run_until("invite_reached", 20)
+    rig.send("embrace", "e", height_m=1.66)
+    rig.run(1.5)
+    assert rig.phase() == "closing" and poses.closure_deg(arms.angles) > 5.0
+    closure = poses.closure_deg(arms.angles)
+    over = len(rig.log)
+    arms.extra = lambda t: torque_on(1, SHOULDER, -(S.release_nm + 0.5))
+    rig.step()
+    released = [e for e in rig.events if e.kind == "released"]
+    assert released and released[0].detail["reason"] == "torque"
+    assert released[0].command_id == "e"
+    assert released[0].detail["threshold_nm"] == S.release_nm
+    assert len(rig.log) == over + 1 and rig.phase() == "releasing"
+    arms.extra = None
+    arms.contact_inward_deg = {}
+    rig.run(1.0)
+    assert poses.closure_deg(arms.angles) < closure - 2.0
+    rig.run_until("at_rest", 20)
+
+
+def test_every_command_kind_has_a_handler() -> None:
+    assert set(commands.HANDLERS) == set(ArmCommandKind)
+    rig = Rig()
+    got = rig.send("dance", "d")
+    assert got[0].kind == "refused" and "unknown command" in str(got[0].detail["reason"])
+
+
+def test_the_transition_table_covers_every_phase_and_traps_nobody() -> None:
+    assert set(phases.TRANSITIONS) == set(ArmPhase)
+    for phase, following in phases.TRANSITIONS.items():
+        if phase != ArmPhase.FAULT:
+            assert ArmPhase.FAULT in following and phases.allowed(phase, ArmPhase.STOPPED)
+        if phase in phases.HOLDING:
+            assert ArmPhase.RELEASING in following
+    assert phases.TRANSITIONS[ArmPhase.FAULT] == {ArmPhase.REST, ArmPhase.RELEASING}
+    for start in ArmPhase:  # every phase has a way back to rest
+        seen, todo = {start}, [start]
+        while todo:
+            for nxt in phases.TRANSITIONS[todo.pop()] - seen:
+                seen.add(nxt)
+                todo.append(nxt)
+        assert ArmPhase.REST in seen, start
+
+
+def test_the_transition_table_is_the_one_its_docstring_shows() -> None:
+    assert phases.__doc__ is not None
+    shown = {}
+    for line in phases.__doc__.splitlines():
+        name, arrow, rest = (part.strip() for part in line.partition("->"))
+        if arrow and name in set(ArmPhase):
+            shown[ArmPhase(name)] = {ArmPhase(p.strip()) for p in rest.split(",")}
+    assert shown == {p: set(following) for p, following in phases.TRANSITIONS.items()}
+
+
+def _without(phase: ArmPhase, *gone: ArmPhase) -> Any:
+    """The transition table with some changes out of ``phase`` forbidden (a controller bug)."""
+    return mock.patch.dict(phases.TRANSITIONS, {phase: phases.TRANSITIONS[phase] - set(gone)})
+
+
+def test_an_impossible_phase_change_is_a_fault_that_ends_open() -> None:
+    rig = embraced_rig()
+    before = fake(rig).angles.copy()
+    with _without(ArmPhase.EMBRACED, ArmPhase.GESTURE):
+        got = rig.send("gesture", "g", gesture="pat")
+        assert rig.phase() == "fault"
+        faults = [e for e in got if e.kind == "fault"]
+        assert faults and "impossible phase change embraced -> gesture" in str(
+            faults[0].detail["reason"]
+        )
+        out = rig.step()
+        assert not out.send and not out.velocities_dps.any()
+    opened = rig.run_until("released", S.recover_s + 0.2)
+    assert opened.detail["reason"] == "recovered"
+    rig.run(0.5)
+    outward = (before - fake(rig).angles) * poses.INWARD
+    assert (outward[:, [SHOULDER, ELBOW]] > 2.0).all()
+    rig.run_until("at_rest", 30)
+
+
+def test_a_release_is_answered_even_when_its_phase_change_is_impossible(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    rig = embraced_rig()
+    with (
+        caplog.at_level(logging.ERROR, "huggiebot.arms"),
+        _without(ArmPhase.EMBRACED, ArmPhase.RELEASING),
+    ):
+        got = [e.kind for e in rig.send("release", "r")]
+    assert got == ["accepted", "fault", "released"] and rig.phase() == "fault"
+    assert "impossible phase change embraced -> releasing" in caplog.text
+    assert not rig.step().send
+    rig.run_until("at_rest", 30)
