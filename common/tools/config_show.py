@@ -18,13 +18,13 @@ SECTIONS: list[tuple[str, str]] = [
     ("bus", "common.config:BusSettings"),
     ("runtime", "common.config:RuntimeSettings"),
     ("log", "common.config:LogSettings"),
-    ("sensor", "services.sensor.shell:SensorSettings"),
-    ("perception", "services.perception.shell:PerceptionSettings"),
-    ("behavior", "services.behavior.shell:BehaviorServiceSettings"),
+    ("sensor", "services.sensor.settings:SensorSettings"),
+    ("perception", "services.perception.settings:PerceptionSettings"),
+    ("behavior", "services.behavior.settings:BehaviorSettings"),
     ("vision", "services.vision.settings:VisionSettings"),
     ("arms", "services.arms.settings:ArmsSettings"),
-    ("face", "services.face.shell:FaceSettings"),
-    ("console", "services.console.shell:ConsoleSettings"),
+    ("face", "services.face.settings:FaceSettings"),
+    ("console", "services.console.settings:ConsoleSettings"),
 ]
 
 

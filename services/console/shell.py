@@ -21,34 +21,19 @@ import logging
 import secrets
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
-from common import logs
 from common import messages as msg
-from common.config import ConfigError, Source, load, setting
-from common.runtime import Service, ServiceSettings
-from common.web import ListenError, PageServer, bind, check_listen, is_loopback, parse_listen
+from common.config import ConfigError, Source
+from common.runtime import Service, ServiceSpec
+from common.web import ListenError, PageServer, bind, is_loopback, parse_listen
 from services.console import pages as pg
+from services.console.settings import OPTIONS, ConsoleSettings
 
 STATIC: Final = Path(__file__).with_name("static")
 log = logging.getLogger("huggiebot.console")
-
-
-@dataclass(frozen=True)
-class ConsoleSettings:
-    """Section ``[console]``, env ``HUGGIEBOT_CONSOLE_<FIELD>``."""
-
-    http: str = setting(
-        "127.0.0.1:8471",
-        "HOST:PORT of the page; any address but loopback needs a token",
-        check=check_listen,
-    )
-    token: str = setting(
-        "", "the page's token (?token=...); 'auto' makes a fresh one; empty: none (loopback only)"
-    )
-    operator: str = setting("", "the operator's name in each request (default: user@console)")
+SPEC = ServiceSpec("console", ConsoleSettings, OPTIONS)
 
 
 class ConsoleShell:
@@ -185,22 +170,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "behavior under its safety rules (start it with --wizard for rub/pat/squeeze; release "
         "works in any mode). Open http://127.0.0.1:8471/ in a browser on this machine."
     )
-    parser.add_argument(
-        "--http",
-        metavar="HOST:PORT",
-        help="where the page is served (default 127.0.0.1:8471; another address needs --token)",
-    )
-    parser.add_argument("--token", help="the page's token, or 'auto' for a fresh one")
-    parser.add_argument("--operator", help="the operator's name in each request")
+    SPEC.add_options(parser)
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    names = ("http", "token", "operator")
-    overrides = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
-    source = source.with_section("console", overrides)
-    settings = ServiceSettings.load(source)
-    console = load(ConsoleSettings, "console", source)
-    logs.setup("console", settings.log)
+    service, console = SPEC.start(args, source)
     host, port = parse_listen(console.http)
     token = secrets.token_urlsafe(16) if console.token == "auto" else console.token
     if not is_loopback(host) and not token:
@@ -212,7 +186,6 @@ def run(args: argparse.Namespace, source: Source) -> int:
         sock = bind(host, port)
     except ListenError as exc:
         raise ConfigError(f"console: {exc}") from None
-    service = Service("console", settings)
     pages = PageServer(STATIC, sock, token=token, keep=("state", "user", "contact", "bus"))
     ConsoleShell(service, pages, (console.operator or f"{_user()}@console")[:64])
     return service.run()

@@ -19,41 +19,20 @@ import argparse
 import logging
 import queue
 import threading
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final, Literal
+from typing import Any, Final
 
-from common import logs
 from common import messages as msg
-from common.config import ConfigError, Source, load, setting
-from common.runtime import Service, ServiceSettings
-from common.web import ListenError, PageServer, bind, check_listen, is_loopback, parse_listen
+from common.config import ConfigError, Source
+from common.runtime import Service, ServiceSpec
+from common.web import ListenError, PageServer, bind, is_loopback, parse_listen
 from services.face.expression import UNKNOWN, expression_of, gaze_of
+from services.face.settings import OPTIONS, FaceSettings
 from services.face.voice import FRAME_S, Utterance, Voice, VoiceError
 
 STATIC: Final = Path(__file__).with_name("static")
 log = logging.getLogger("huggiebot.face")
-
-
-@dataclass(frozen=True)
-class FaceSettings:
-    """Section ``[face]``, env ``HUGGIEBOT_FACE_<FIELD>``."""
-
-    http: str = setting(
-        "127.0.0.1:8470",
-        "HOST:PORT of the face page; another address than loopback shows the face (and what "
-        "the robot says) to that network",
-        check=check_listen,
-    )
-    speak: Literal["auto", "espeak", "log"] = setting(
-        "auto", "the voice: espeak-ng if installed (auto), espeak-ng or fail, or only the log"
-    )
-    voice: str = setting("en", "espeak-ng voice (espeak-ng --voices lists them)")
-    player: str = setting(
-        "auto", "audio player of the rendered speech: auto (aplay, paplay, pw-play), none, a name"
-    )
-    image_width: int = setting(1280, "the camera image's width, for the eyes", lo=16, hi=4096)
-    image_height: int = setting(720, "the camera image's height, for the eyes", lo=16, hi=4096)
+SPEC = ServiceSpec("face", FaceSettings, OPTIONS)
 
 
 class FaceShell:
@@ -157,21 +136,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "(behavior/say) with espeak-ng, the mouth moving with the sound. The expression follows "
         "behavior/state; the eyes follow the user (vision/user)."
     )
-    parser.add_argument(
-        "--http", metavar="HOST:PORT", help="where the page is served (default 127.0.0.1:8470)"
-    )
-    parser.add_argument("--speak", help="auto, espeak or log")
-    parser.add_argument("--voice", help="espeak-ng voice, e.g. en, en-us, de")
-    parser.add_argument("--player", help="auto, none, or an audio player's name")
+    SPEC.add_options(parser)
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    names = ("http", "speak", "voice", "player")
-    overrides = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
-    source = source.with_section("face", overrides)
-    settings = ServiceSettings.load(source)
-    face = load(FaceSettings, "face", source)
-    logs.setup("face", settings.log)
+    service, face = SPEC.start(args, source)
     try:
         voice = Voice(face.speak, face.voice, face.player)
         host, port = parse_listen(face.http)
@@ -180,7 +149,6 @@ def run(args: argparse.Namespace, source: Source) -> int:
         raise ConfigError(f"face: {exc}") from None
     if not is_loopback(host):
         log.warning("the face is served beyond this machine, on %s", face.http)
-    service = Service("face", settings)
     pages = PageServer(
         STATIC,
         sock,

@@ -16,26 +16,19 @@ import logging
 import time
 from dataclasses import dataclass, field
 
-from common import logs
-from common.config import Source, load, setting
+from common.config import Source
 from common.fields import Scalar
 from common.keys import Keys, robot_of
 from common.messages import ChestSample, ContactEvent, GestureEstimate, Heartbeat
-from common.runtime import Service, ServiceSettings
+from common.runtime import Service, ServiceSpec
 from services.perception.classify import Classifier, load_classifier
 from services.perception.model_file import ModelFileError
+from services.perception.settings import OPTIONS, PerceptionSettings
 from services.perception.stream import ChestStream, Contact, StreamSettings, Window
 
 log = logging.getLogger("huggiebot.perception")
 HEARTBEAT_S = 0.1
-
-
-@dataclass(frozen=True)
-class PerceptionSettings:
-    model: str = setting("models/gesture.onnx", "gesture model file written by 'huggiebot train'")
-    all_robots: bool = setting(False, "serve every robot id on the bus, not only ours")
-    step: int = setting(10, "classify every N samples (the paper: 10, about 4.5 Hz)", lo=1, hi=1000)
-    stale_s: float = setting(0.5, "no chest sample for this long: the stream is stale", lo=0.05)
+SPEC = ServiceSpec("perception", PerceptionSettings, OPTIONS)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -45,14 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "with the baseline after 150 samples, then off) and GestureEstimate on "
         "perception/gesture every 10 samples during contact."
     )
-    parser.add_argument("--model", help="model file (default models/gesture.onnx)")
-    parser.add_argument(
-        "--all-robots",
-        dest="all_robots",
-        action="store_const",
-        const="true",
-        help="serve every robot on the bus",
-    )
+    SPEC.add_options(parser)
 
 
 @dataclass
@@ -172,11 +158,7 @@ class PerceptionShell:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    overrides = {k: getattr(args, k) for k in ("model", "all_robots") if getattr(args, k, None)}
-    source = source.with_section("perception", overrides)
-    settings = ServiceSettings.load(source)
-    perception = load(PerceptionSettings, "perception", source)
-    logs.setup("perception", settings.log)
+    service, perception = SPEC.start(args, source)
     try:
         classifier = load_classifier(perception.model)
     except ModelFileError as exc:
@@ -193,6 +175,5 @@ def run(args: argparse.Namespace, source: Source) -> int:
         meta.created,
         meta.protocol,
     )
-    service = Service("perception", settings)
     PerceptionShell(service, perception, classifier)
     return service.run()

@@ -7,44 +7,18 @@ import logging
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 
-from common import logs
-from common.config import ConfigError, Source, load, setting
+from common.config import Source
 from common.fields import Scalar
 from common.messages import ChestSample, SensorStatus
-from common.runtime import Service, ServiceSettings
+from common.runtime import Service, ServiceSpec
 from services.sensor.core import RateBand, SensorCore
 from services.sensor.protocol import Fault
-from services.sensor.serial_source import BAUD, SerialLines, port_problem
+from services.sensor.serial_source import SerialLines
+from services.sensor.settings import OPTIONS, SensorSettings
 
 log = logging.getLogger("huggiebot.sensor")
-
-
-@dataclass(frozen=True)
-class SensorSettings:
-    port: str = setting(
-        "/dev/ttyACM0",
-        "serial port of the chest board: a device or a pyserial URL (socket://HOST:PORT, "
-        "rfc2217://HOST:PORT for ser2net)",
-    )
-    baud: int = setting(BAUD, "serial speed", lo=1200, hi=4_000_000)
-    min_rate_hz: float = setting(
-        40.0, "status flags the rate and logs a warning below this (the board sends ~45 Hz)", lo=0
-    )
-    max_rate_hz: float = setting(
-        50.0, "status flags the rate and logs a warning above this (the board sends ~45 Hz)", lo=0
-    )
-
-    def __post_init__(self) -> None:
-        problem = port_problem(self.port)
-        if problem is not None:
-            raise ConfigError(f"sensor: port {self.port!r} is not a usable URL: {problem}")
-        if self.max_rate_hz <= self.min_rate_hz:
-            raise ConfigError(
-                f"sensor: max_rate_hz ({self.max_rate_hz:g}) must be above "
-                f"min_rate_hz ({self.min_rate_hz:g})"
-            )
+SPEC = ServiceSpec("sensor", SensorSettings, OPTIONS)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -54,15 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "every second on chest/status. Malformed lines are counted, never published; an absent "
         "or unplugged port (or a closed connection) is retried."
     )
-    parser.add_argument(
-        "--port",
-        help="serial port: a device, or a pyserial URL such as socket://127.0.0.1:7710 (the "
-        "simulated board, a ser2net raw port) or rfc2217://HOST:PORT (ser2net with RFC 2217); "
-        "default /dev/ttyACM0; env HUGGIEBOT_SENSOR_PORT",
-    )
-    parser.add_argument("--baud", help="serial speed (default 115200)")
-    parser.add_argument("--min-rate", dest="min_rate_hz", help="low-rate warning threshold, Hz")
-    parser.add_argument("--max-rate", dest="max_rate_hz", help="high-rate warning threshold, Hz")
+    SPEC.add_options(parser)
 
 
 class SensorShell:
@@ -174,16 +140,7 @@ class SensorShell:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    overrides = {
-        k: getattr(args, k)
-        for k in ("port", "baud", "min_rate_hz", "max_rate_hz")
-        if getattr(args, k, None)
-    }
-    source = source.with_section("sensor", overrides)
-    settings = ServiceSettings.load(source)
-    sensor_settings = load(SensorSettings, "sensor", source)
-    logs.setup("sensor", settings.log)
-    service = Service("sensor", settings)
-    shell = SensorShell(service, sensor_settings)
+    service, settings = SPEC.start(args, source)
+    shell = SensorShell(service, settings)
     service.thread(shell.reader.run, name="serial")
     return service.run()

@@ -1,4 +1,5 @@
-"""Every setting of the vision service (section ``[vision]``, env ``HUGGIEBOT_VISION_<FIELD>``)."""
+"""Every setting of the vision service (section ``[vision]``, env ``HUGGIEBOT_VISION_<FIELD>``),
+and the command-line options that set them."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from common.config import setting
+from common.options import Option
 
 
 @dataclass(frozen=True)
@@ -85,3 +87,22 @@ class VisionSettings:
     reanchor_frames: int = setting(
         5, "this many frames in a row older than the newest, in order, start a new time line", lo=1
     )
+
+
+OPTIONS = (
+    Option("source", "source", "default: bus", choices=("bus", "realsense", "bag")),
+    Option("file", "bag_file", "the recording, for 'bag'", metavar="file"),
+    Option(
+        "--no-real-time",
+        "real_time",
+        "play a recording as fast as it is processed (every frame, none skipped)",
+        const="false",
+    ),
+    Option("--loop", "loop", "play a recording again at its end", const="true"),
+    Option("--serial", "serial", "serial number of the RealSense to open"),
+    Option("--preview-hz", "preview_hz", "preview images per second"),
+    Option("--personal-space", "personal_space_m", "metres"),
+    Option("--camera-height", "camera_height_m", "h_c, metres"),
+    Option("--approach-speed", "approach_speed_mps", "m/s"),
+    Option("--max-depth", "max_depth_m", "metres"),
+)

@@ -21,29 +21,21 @@ from pathlib import Path
 
 import cv2
 
-from common import logs
-from common.config import Source, load
+from common.config import Source
 from common.fields import Scalar
 from common.messages import DepthFrame, PreviewImage, UserObservation
-from common.runtime import Service, ServiceSettings
+from common.runtime import Service, ServiceSpec
 from services.vision import preview
 from services.vision.core import FrameResult, Rejected, VisionCore
 from services.vision.latest import LatestFrame
-from services.vision.settings import VisionSettings
+from services.vision.settings import OPTIONS, VisionSettings
 from services.vision.sources import BusSource, DepthSource, RealSenseSource
 
 log = logging.getLogger("huggiebot.vision")
 
 TAKE_TIMEOUT_S = 0.1
 DRAIN_TIMEOUT_S = 5.0
-OPTION_SETTINGS = (
-    "serial",
-    "preview_hz",
-    "personal_space_m",
-    "camera_height_m",
-    "approach_speed_mps",
-    "max_depth_m",
-)
+SPEC = ServiceSpec("vision", VisionSettings, OPTIONS)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -55,26 +47,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "simulator or a replay), 'realsense' (a live camera), 'bag FILE' (a RealSense "
         "recording, .db3 or .bag)."
     )
-    parser.add_argument(
-        "source", nargs="?", choices=("bus", "realsense", "bag"), help="default: bus"
-    )
-    parser.add_argument("file", nargs="?", type=Path, help="the recording, for 'bag'")
-    parser.add_argument(
-        "--no-real-time",
-        dest="real_time",
-        action="store_const",
-        const="false",
-        help="play a recording as fast as it is processed (every frame, none skipped)",
-    )
-    parser.add_argument(
-        "--loop", action="store_const", const="true", help="play a recording again at its end"
-    )
-    parser.add_argument("--serial", help="serial number of the RealSense to open")
-    parser.add_argument("--preview-hz", dest="preview_hz", help="preview images per second")
-    parser.add_argument("--personal-space", dest="personal_space_m", help="metres")
-    parser.add_argument("--camera-height", dest="camera_height_m", help="h_c, metres")
-    parser.add_argument("--approach-speed", dest="approach_speed_mps", help="m/s")
-    parser.add_argument("--max-depth", dest="max_depth_m", help="metres")
+    SPEC.add_options(parser)
 
 
 class VisionShell:
@@ -208,22 +181,11 @@ def make_source(service: Service, s: VisionSettings) -> DepthSource:
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
-    overrides: dict[str, object] = {
-        k: getattr(args, k) for k in (*OPTION_SETTINGS, "real_time", "loop") if getattr(args, k)
-    }
-    if args.source:
-        overrides["source"] = args.source
-    if args.file is not None:
-        overrides["bag_file"] = str(args.file)
-    source = source.with_section("vision", overrides)
-    settings = ServiceSettings.load(source)
-    vision = load(VisionSettings, "vision", source)
-    logs.setup("vision", settings.log)
+    service, vision = SPEC.start(args, source)
     if vision.source == "bag" and not Path(vision.bag_file).is_file():
         log.error("'bag' needs an existing recording file, got %r", vision.bag_file)
         return 2
     cv2.setNumThreads(vision.threads)
-    service = Service("vision", settings)
     shell = VisionShell(service, vision, make_source(service, vision))
     code = service.run()
     return 1 if shell.failed else code

@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import msgpack
 import pytest
@@ -205,6 +206,52 @@ def test_a_message_far_from_the_clock_is_refused_and_later_ones_handled(
     wait_until(lambda: 6 in mics(status), timeout=10)
     assert 5 not in mics(status)
     assert proc.popen.poll() is None
+
+
+# A service built the way every service is (ServiceSpec, an option onto its section) whose
+# hardware thread dies of a real exception, not an injected one, once the test says so.
+DYING = """
+import argparse, os, sys
+from dataclasses import dataclass
+from common.config import Source, setting
+from common.runtime import Option, ServiceSpec
+
+@dataclass(frozen=True)
+class DyingSettings:
+    trigger: str = setting("", "the thread dies once this file exists")
+
+SPEC = ServiceSpec("dying", DyingSettings, (Option("--trigger", "trigger", "file"),))
+parser = argparse.ArgumentParser()
+SPEC.add_options(parser)
+service, settings = SPEC.start(parser.parse_args(), Source())
+
+def hardware(stop):
+    while not os.path.exists(settings.trigger):
+        if stop.wait(0.01):
+            return
+    raise OSError("the serial port went away")
+
+service.thread(hardware, name="hardware")
+service.on_failure(lambda reason: print("SAFE ACTION:", reason, flush=True))
+sys.exit(service.run())
+"""
+
+
+def test_a_thread_that_dies_for_real_ends_the_process_with_70(
+    procs: Procs, bus_port: int, tmp_path: Path
+) -> None:
+    trigger = tmp_path / "die"
+    with Probe(bus_port, KEYS.status("dying"), ServiceStatus) as status:
+        proc = procs.start([sys.executable, "-c", DYING, "--trigger", str(trigger)], name="dying")
+        wait_until(lambda: (s := last(status)) and s.state == "running", timeout=20)
+        assert proc.popen.poll() is None
+        trigger.touch()
+        assert proc.wait(timeout=10) == EXIT_FAILED
+        assert "SAFE ACTION: thread hardware failed: OSError: the serial port went away" in (
+            proc.stdout()
+        )
+        assert "Traceback" in proc.stderr()
+        wait_until(lambda: (s := last(status)) and s.state == "failed", timeout=5)
 
 
 def test_bus_echo_survives_malformed_messages_and_marks_skewed_ones(procs: Procs, raw: Raw) -> None:

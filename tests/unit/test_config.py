@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Literal
 
 import pytest
 
-from common.config import BusSettings, ConfigError, LogSettings, Source, load
+from common import service_spec
+from common.config import BusSettings, ConfigError, LogSettings, Source, load, setting
 from common.keys import InvalidKeyError, Keys
-from common.runtime import ServiceSettings
+from common.runtime import Option, Service, ServiceSettings, ServiceSpec
 
 
 def bus(env: dict[str, str] | None = None, file: Path | None = None, **over: str) -> BusSettings:
@@ -122,3 +126,83 @@ def test_keys_are_built_for_a_valid_robot_only() -> None:
         keys.driver_feedback("middle")
     with pytest.raises(InvalidKeyError):
         keys.alive("Bad/Name")
+
+
+# a service's own section and its options ---------------------------------------------------
+@dataclass(frozen=True)
+class ProbeSettings:
+    rate_hz: float = setting(10.0, "a rate", lo=1)
+    fast: bool = setting(False, "a switch")
+    source: Literal["bus", "file"] = setting("bus", "a positional choice")
+    path: str = setting("", "a positional file")
+
+
+PROBE_OPTIONS = (
+    Option("source", "source", "where from", choices=("bus", "file")),
+    Option("file", "path", "the file", metavar="file"),
+    Option("--rate", "rate_hz", "a rate, Hz"),
+    Option("--fast", "fast", "go fast", const="true"),
+)
+
+
+def _no_faster_than_100(s: ProbeSettings) -> ProbeSettings:
+    if s.rate_hz > 100:
+        raise ConfigError("[probe] rate_hz must not be above 100")
+    return s
+
+
+PROBE = ServiceSpec("probe", ProbeSettings, PROBE_OPTIONS, check=_no_faster_than_100)
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    PROBE.add_options(parser)
+    return parser.parse_args(argv)
+
+
+def test_options_are_the_top_layer_of_their_section() -> None:
+    env = {"HUGGIEBOT_PROBE_RATE_HZ": "20", "HUGGIEBOT_PROBE_FAST": "false"}
+    assert PROBE.load(parse(), Source(env=env)) == ProbeSettings(rate_hz=20.0)
+    given = PROBE.load(parse("file", "x.bag", "--rate", "30", "--fast"), Source(env=env))
+    assert given == ProbeSettings(rate_hz=30.0, fast=True, source="file", path="x.bag")
+
+
+def test_options_declare_the_command_line() -> None:
+    parser = argparse.ArgumentParser()
+    PROBE.add_options(parser)
+    text = parser.format_help()
+    assert "{bus,file}" in text and " file " in text and "--rate RATE_HZ" in text
+    assert "--fast " in text and "go fast" in text
+    with pytest.raises(SystemExit):
+        parser.parse_args(["elsewhere"])
+
+
+def test_a_bad_option_and_a_broken_rule_fail_before_any_service() -> None:
+    with pytest.raises(ConfigError, match=r"option --rate-hz='fast'.*expected a number"):
+        PROBE.load(parse("--rate", "fast"), Source(env={}))
+    with pytest.raises(ConfigError, match="rate_hz must not be above 100"):
+        PROBE.start(parse("--rate", "500"), Source(env={}))
+
+
+def test_start_loads_every_section_sets_up_the_logs_and_makes_the_service(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    logged: list[tuple[str, Any]] = []
+    monkeypatch.setattr(service_spec.logs, "setup", lambda name, s: logged.append((name, s)))
+    layers = Source(
+        env={"HUGGIEBOT_LOG_LEVEL": "debug", "HUGGIEBOT_RUNTIME_INBOX": "8"},
+        overrides={"bus": {"robot": "huggie-7"}},
+        overrides_are_text=True,
+    )
+    service, own = PROBE.start(parse("--rate", "42"), layers)
+    assert isinstance(service, Service) and service.name == "probe"
+    assert service.keys.robot == "huggie-7" and service.settings.runtime.inbox == 8
+    assert service.state == "starting" and service.session is None  # not on the bus yet
+    assert own == ProbeSettings(rate_hz=42.0)
+    assert logged == [("probe", LogSettings(level="debug"))]
+
+
+def test_a_spec_may_name_another_section() -> None:
+    spec = ServiceSpec("probe-b", ProbeSettings, PROBE_OPTIONS, section="probe")
+    env = {"HUGGIEBOT_PROBE_RATE_HZ": "12"}
+    assert spec.load(parse(), Source(env=env)).rate_hz == 12.0

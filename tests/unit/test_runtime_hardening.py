@@ -1,9 +1,13 @@
 """No message and no handler can kill a service or pass unnoticed.
 
 Decoding garbage raises only DecodeError; encoding is thread-safe; and the runtime, run on a
-fake Zenoh session (no network), counts invalid messages and handler errors, refuses
-messages far from its clock, drains critical samples first, and on a failure runs its safe
-actions and returns EXIT_FAILED.
+fake Zenoh session (no network), counts invalid messages, handler errors and what a full
+inbox drops, refuses messages far from its clock, drains critical samples first, and on a
+failure (a critical handler, a dying thread, a stuck worker) runs its safe actions once and
+returns EXIT_FAILED.
+
+One file for decoding and the runtime because tests/unit/test_safety_rules_are_tested.py
+runs the runtime's tests here with this file's fake session.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from common import codec, runtime
+from common import service as service_module
 from common.codec import ARRAY_EXT, DecodeError
 from common.config import RuntimeSettings
 from common.fields import Array, Check, Real
@@ -41,7 +46,7 @@ from common.messages import (
     message_types,
     wire_encoding,
 )
-from common.runtime import EXIT_FAILED, PRIORITY_INBOX, Service, ServiceSettings
+from common.runtime import EXIT_FAILED, PRIORITY_INBOX, Inbox, Service, ServiceSettings
 from tests.helpers.procs import wait_until
 from tests.unit.test_messages import strategy
 
@@ -368,7 +373,7 @@ def last_status(fake: FakeSession, service: Service) -> ServiceStatus:
 @pytest.fixture
 def fake(monkeypatch: pytest.MonkeyPatch) -> FakeSession:
     session = FakeSession()
-    monkeypatch.setattr(runtime, "open_session", lambda *_a, **_k: session)
+    monkeypatch.setattr(service_module, "open_session", lambda *_a, **_k: session)
     return session
 
 
@@ -634,25 +639,60 @@ def test_critical_samples_are_handled_before_queued_sensor_traffic(fake: FakeSes
     assert order[0] == "stop"
 
 
-def test_a_full_normal_inbox_never_drops_a_critical_sample(fake: FakeSession) -> None:
-    settings = ServiceSettings(runtime=RuntimeSettings(inbox=4))
+def test_the_inbox_refuses_what_does_not_fit_and_gives_priority_first() -> None:
+    inbox = Inbox(2, priority_size=1)
+    assert inbox.put(("n", 1), priority=False) and inbox.put(("n", 2), priority=False)
+    assert not inbox.put(("n", 3), priority=False)  # drop-newest: the queued ones stay
+    assert inbox.put(("p", 1), priority=True)
+    assert not inbox.put(("p", 2), priority=True)
+    got = [inbox.get(timeout=0.0) for _ in range(4)]
+    assert got == [("p", 1), ("n", 1), ("n", 2), None]
+
+
+def test_an_empty_inbox_waits_at_most_its_timeout_and_wakes_early() -> None:
+    inbox = Inbox(1)
+    started = time.monotonic()
+    assert inbox.get(timeout=0.05) is None
+    assert 0.04 <= time.monotonic() - started < 2.0
+    waker = threading.Timer(0.05, inbox.wake)
+    waker.start()
+    started = time.monotonic()
+    assert inbox.get(timeout=30.0) is None  # woken, not timed out
+    assert time.monotonic() - started < 10.0
+    waker.join()
+
+
+def test_a_full_inbox_counts_what_it_drops_and_never_drops_a_critical_sample(
+    fake: FakeSession, caplog: pytest.LogCaptureFixture
+) -> None:
+    """What the full inbox refuses is counted in the status, and logged; the queued samples
+    and the critical command are handled, and the service goes on."""
+    settings = ServiceSettings(runtime=RuntimeSettings(inbox=4, status_period_s=0.05))
     service = Service("probe", settings)
-    got: list[str] = []
-    service.subscribe(service.keys.chest_sample, ChestSample, lambda m, _k: None)
+    samples: list[int] = []
+    commands: list[str] = []
+    service.subscribe(service.keys.chest_sample, ChestSample, lambda m, _k: samples.append(m.seq))
     service.subscribe(
-        service.keys.arms_command, ArmCommand, lambda m, _k: got.append(m.id), critical=True
+        service.keys.arms_command, ArmCommand, lambda m, _k: commands.append(m.id), critical=True
     )
 
-    def flood() -> None:
+    def flood() -> None:  # on the worker, before its loop: nothing is taken out meanwhile
         for seq in range(10):
             fake.deliver(service.keys.chest_sample, sample(seq))
         fake.deliver(service.keys.arms_command, command("stop"))
 
     service.on_start(flood)
-    with running(service):
-        wait_until(lambda: got, timeout=5)
-    assert got == ["stop"]
+    with caplog.at_level(logging.WARNING), running(service) as runner:
+        wait_until(lambda: last_status(fake, service).dropped_overflow == 6, timeout=5)
+        wait_until(lambda: len(samples) == 4, timeout=5)
+        assert service.failure is None
+        service.stop()
+        assert runner.join() == 0
+    assert commands == ["stop"] and samples == [0, 1, 2, 3]
     assert service.counters.dropped_overflow == 6
+    assert service.counters.received == 5  # what was refused never reached the worker
+    assert "inbox full: 1 messages dropped so far" in caplog.text
+    assert "inbox full: 10 messages dropped" not in caplog.text
 
 
 def test_a_priority_inbox_overflow_fails_the_service(fake: FakeSession) -> None:
@@ -688,6 +728,71 @@ def test_a_thread_that_raises_fails_the_service_on_the_worker(fake: FakeSession)
     ]
 
 
+def test_a_thread_that_dies_while_the_service_stops_still_fails_it(fake: FakeSession) -> None:
+    service = make()
+    actions = SafeActions()
+    service.on_failure(actions.record)
+
+    def hardware(stop: threading.Event) -> None:
+        stop.wait()
+        raise OSError("port closed badly")
+
+    service.thread(hardware, name="serial")
+    runner = Runner(service).start()
+    service.stop()
+    assert runner.join() == EXIT_FAILED
+    assert actions.calls == [
+        (runner.thread.name, "thread serial failed: OSError: port closed badly")
+    ]
+    assert service.state == "failed"
+
+
+@pytest.mark.parametrize("exc", [SystemExit(3), KeyboardInterrupt()], ids=["exit", "interrupt"])
+def test_a_thread_ended_by_any_exception_fails_the_service(
+    fake: FakeSession, exc: BaseException
+) -> None:
+    service = make()
+    actions = SafeActions()
+    service.on_failure(actions.record)
+
+    def hardware(stop: threading.Event) -> None:
+        raise exc
+
+    service.thread(hardware, name="control")
+    assert Runner(service).start().join() == EXIT_FAILED
+    assert actions.calls[0][1].startswith(f"thread control failed: {type(exc).__name__}")
+
+
+def test_a_failure_runs_the_safe_actions_once_and_nothing_after(fake: FakeSession) -> None:
+    """A critical timer failing again, and a thread failing too, after the first failure:
+    the safe actions ran once, with the first reason; no handler runs after it."""
+    service = make()
+    actions = SafeActions()
+    service.on_failure(actions.record)
+    handled: list[int] = []
+    service.subscribe(service.keys.chest_sample, ChestSample, lambda m, _k: handled.append(m.seq))
+
+    def on_command(cmd: ArmCommand, _key: str) -> None:
+        raise RuntimeError(f"bug {cmd.id}")
+
+    service.subscribe(service.keys.arms_command, ArmCommand, on_command, critical=True)
+
+    def flood() -> None:
+        fake.deliver(service.keys.arms_command, command("first"))
+        fake.deliver(service.keys.arms_command, command("second"))
+        fake.deliver(service.keys.chest_sample, sample(1))
+
+    def late(stop: threading.Event) -> None:
+        stop.wait()
+        divide_by_zero()
+
+    service.on_start(flood)
+    service.thread(late, name="late")
+    assert Runner(service).start().join() == EXIT_FAILED
+    assert len(actions.calls) == 1 and "RuntimeError: bug first" in actions.calls[0][1]
+    assert handled == [] and service.counters.handler_errors == 1
+
+
 def test_a_thread_that_returns_is_not_a_failure(fake: FakeSession) -> None:
     service = make()
     service.thread(lambda stop: None, name="done")
@@ -709,7 +814,7 @@ def test_an_exception_escaping_the_worker_fails_the_service(
     def broken(item: tuple[Any, ...]) -> None:
         raise MemoryError("worker bug")
 
-    monkeypatch.setattr(service, "_handle", broken)
+    monkeypatch.setattr(service._dispatch, "handle", broken)
     runner = Runner(service).start()
     fake.deliver(service.keys.chest_sample, sample(1))
     assert runner.join() == EXIT_FAILED
@@ -793,7 +898,7 @@ def test_sigusr1_makes_handlers_raise_but_not_the_status_timer(
         fake.deliver(service.keys.chest_sample, sample(1))
         wait_until(lambda: got == [1], timeout=5)
         os.kill(os.getpid(), signal.SIGUSR1)
-        wait_until(lambda: service._inject_handlers, timeout=5)
+        wait_until(lambda: service._faults.handlers, timeout=5)
         fake.deliver(service.keys.chest_sample, sample(2))
         wait_until(lambda: service.counters.handler_errors == 1, timeout=5)
         published = len(fake.statuses(service))

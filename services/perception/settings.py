@@ -1,0 +1,23 @@
+"""Perception's settings (section ``[perception]``, env ``HUGGIEBOT_PERCEPTION_<FIELD>``) and
+the command-line options that set them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from common.config import setting
+from common.options import Option
+
+
+@dataclass(frozen=True)
+class PerceptionSettings:
+    model: str = setting("models/gesture.onnx", "gesture model file written by 'huggiebot train'")
+    all_robots: bool = setting(False, "serve every robot id on the bus, not only ours")
+    step: int = setting(10, "classify every N samples (the paper: 10, about 4.5 Hz)", lo=1, hi=1000)
+    stale_s: float = setting(0.5, "no chest sample for this long: the stream is stale", lo=0.05)
+
+
+OPTIONS = (
+    Option("--model", "model", "model file (default models/gesture.onnx)"),
+    Option("--all-robots", "all_robots", "serve every robot on the bus", const="true"),
+)
