@@ -2,8 +2,9 @@
 
 ``Story`` is pure: it takes time and what the robot does (its speech, its arm events) and
 says what the world does (where the visitor walks, whether their torso stands in the arms,
-which touch the chest feels). The launcher runs it and turns its decisions into a camera
-scenario, SimPerson messages for the arm simulator, and the chest board's signal.
+which touch the chest feels). It is the world's core; ``sim/world_shell.py`` is its shell,
+which plays it live and turns its decisions into a camera scenario, SimPerson messages for
+the arm simulator, the truth on sim/truth and the chest board's signal.
 
 One visitor at a time: they walk in from the side and stop about 2.5 m away (as in the
 paper's studies); when the robot asks for a hug they walk up after a human reaction time;

@@ -20,6 +20,8 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
+from common import processes
+
 LOOPBACK = "127.0.0.1"
 START_TIMEOUT_S = 20.0
 
@@ -126,10 +128,4 @@ def serve_web(
 
 def stop(proc: subprocess.Popen[bytes]) -> None:
     """End a viewer process this run started (the web server), bounded."""
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
+    processes.stop(proc, timeout_s=5)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import docker
 
+from common import processes
 from tests.helpers.procs import wait_until
 
 REPO = Path(__file__).resolve().parents[2]
@@ -115,13 +116,8 @@ class Engine:
     def stop(self) -> None:
         if self.client is not None:
             self.client.close()
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=ENGINE_STOP_S)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
+        if self.proc is not None:
+            processes.stop(self.proc, timeout_s=ENGINE_STOP_S)
         for line in reversed(Path("/proc/mounts").read_text().splitlines()):
             where = line.split()[1]  # dockerd leaves its network namespace mounted here
             if where.startswith(f"{RUN}/"):

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import os
 import re
-import signal
 import socket
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -14,7 +12,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from common import processes as child_process
+
 HUGGIEBOT = [sys.executable, "-m", "common.cli"]
+STOP_TIMEOUT_S = 3.0  # after SIGTERM, before SIGKILL
 
 
 def free_port() -> int:
@@ -55,11 +56,7 @@ class Proc:
         self.name = name
         self.out_path = workdir / f"{name}.out"
         self.err_path = workdir / f"{name}.err"
-        self._out = open(self.out_path, "wb")  # noqa: SIM115 (open while the child runs)
-        self._err = open(self.err_path, "wb")  # noqa: SIM115
-        self.popen = subprocess.Popen(
-            args, env=env, stdout=self._out, stderr=self._err, stdin=subprocess.DEVNULL
-        )
+        self.popen = child_process.start(args, env, self.out_path, self.err_path)
 
     @property
     def pid(self) -> int:
@@ -98,15 +95,7 @@ class Proc:
         return self.popen.wait(timeout=timeout)
 
     def stop(self) -> None:
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(timeout=3)
-        self._out.close()
-        self._err.close()
+        child_process.stop(self.popen, STOP_TIMEOUT_S)
 
 
 class Procs:
