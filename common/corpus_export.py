@@ -1,4 +1,4 @@
-"""A recording's chest data as a training corpus (docs/corpus-format.md), without any I/O.
+"""A recording's chest data cut into hugs for a training corpus, without any I/O.
 
 Everything here works on Unix seconds, the clock of the chest samples' ``t``. Hugs are cut
 from the chest stream by contact, taken from the best source the recording has: perception's
@@ -9,7 +9,8 @@ next hug), so the trainer's own contact rule finds the rest before the hands lan
 
 Gesture intervals come from the simulator's touch truth (rub, pat, squeeze and the combined
 squeezes; hold, shift and re-grip are hold), or from an annotations file, or nowhere: then a
-hug carries only its ``hug`` mark and a training would learn hold from it.
+hug carries only its ``hug`` mark and a training would learn hold from it. The corpus's
+files (docs/corpus-format.md) are written from the plan by ``common.export_files``.
 """
 
 from __future__ import annotations
@@ -20,20 +21,12 @@ import re
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-FORMAT = "huggiebot-touch-corpus"
-FORMAT_VERSION = 1
-LABELS = ("none", "hold", "rub", "pat", "squeeze", "squeeze-rub", "squeeze-pat")
 GESTURES = ("rub", "pat", "squeeze", "squeeze-rub", "squeeze-pat")
 ACTIONS = ("idle", "hold", *GESTURES, "shift", "regrip")
-TRUTH_LABEL = {"idle": "none", "shift": "hold", "regrip": "hold"}  # else the action itself
-SAMPLES_HEADER = "t_s,pressure_pa,mic,truth,contact"
-ANNOTATIONS_HEADER = "start_s,end_s,label"
-TRUTH_HEADER = "start_s,end_s,action"
 MARGIN_S = 2.0
 MERGE_GAP_S = 1.5
 USER_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
@@ -152,7 +145,7 @@ def touch_at(line: Sequence[Touch], t: float) -> Touch | None:
     return line[i] if i >= 0 else None
 
 
-def _segments(line: Sequence[Touch], end: float) -> list[tuple[float, float, Touch]]:
+def segments(line: Sequence[Touch], end: float) -> list[tuple[float, float, Touch]]:
     """Each state with its start and end (the next change, or ``end`` for the last)."""
     if not line:
         return []
@@ -179,7 +172,7 @@ def spans_from_edges(edges: Iterable[tuple[float, bool]], end: float) -> list[Sp
 def spans_from_touch(line: Sequence[Touch], end: float) -> list[Span]:
     """One span per hug number: its first contact to the end of its last contact."""
     spans: dict[int, Span] = {}
-    for start, stop, touch in _segments(line, end):
+    for start, stop, touch in segments(line, end):
         if not touch.contact or touch.hug <= 0:
             continue
         known = spans.get(touch.hug)
@@ -230,7 +223,7 @@ def windows(spans: Sequence[Span], margin_s: float) -> list[Span]:
 def marks_from_touch(line: Sequence[Touch], end: float) -> list[Mark]:
     """The truth's gesture segments as intervals (consecutive ones of one label joined)."""
     marks: list[Mark] = []
-    for start, stop, touch in _segments(line, end):
+    for start, stop, touch in segments(line, end):
         if touch.action not in GESTURES or stop <= start:
             continue
         if marks and marks[-1].label == touch.action and abs(marks[-1].end - start) < 1e-9:
@@ -307,7 +300,7 @@ def gaps(seq_t: Iterable[tuple[int, float]]) -> list[Gap]:
 def _visitor_of(span: Span, line: Sequence[Touch], visitors: Sequence[tuple[float, int]]) -> int:
     """The visitor whose hands were on during most of the span, else who stood there."""
     overlap: dict[int, float] = {}
-    for start, stop, touch in _segments(line, span.end):
+    for start, stop, touch in segments(line, span.end):
         if touch.contact and touch.visitor > 0:
             both = max(0.0, min(stop, span.end) - max(start, span.start))
             overlap[touch.visitor] = overlap.get(touch.visitor, 0.0) + both
@@ -403,120 +396,3 @@ def _outside(marks: Sequence[Mark], hugs: Sequence[Hug], samples: Samples) -> in
     """How many intervals overlap none of the hugs' samples."""
     ranges = [(float(samples.t[h.first]), float(samples.t[h.stop - 1])) for h in hugs]
     return sum(not any(min(m.end, hi) > max(m.start, lo) for lo, hi in ranges) for m in marks)
-
-
-# --- the files ---------------------------------------------------------------------------
-def _ms(x: float) -> str:
-    return repr(round(x, 3) + 0.0)  # + 0.0: never "-0.0"
-
-
-def samples_csv(hug: Hug, samples: Samples, line: Sequence[Touch]) -> str:
-    """The hug's rows; truth and contact from the touch truth, else no truth and contact from
-    the hug's contact span."""
-    t = samples.t[hug.first : hug.stop]
-    t0 = float(t[0])
-    since = np.array([x.since for x in line])
-    which = np.searchsorted(since, t, side="right") - 1 if line else np.full(len(t), -1)
-    rows = [SAMPLES_HEADER]
-    for k, ts in enumerate(t.tolist()):
-        i = hug.first + k
-        touch = line[int(which[k])] if which[k] >= 0 else None
-        if line:
-            action = touch.action if touch else "idle"
-            truth, on = TRUTH_LABEL.get(action, action), bool(touch and touch.contact)
-        else:
-            truth, on = "", hug.contact.start <= ts <= hug.contact.end
-        pressure, mic = float(samples.pressure_pa[i]), int(samples.mic[i])
-        rows.append(f"{_ms(ts - t0)},{pressure!r},{mic},{truth},{int(on)}")
-    return "\n".join(rows) + "\n"
-
-
-def annotations_csv(hug: Hug, samples: Samples) -> str:
-    t0 = float(samples.t[hug.first])
-    marks = [Mark(hug.contact.start, hug.contact.end, "hug"), *hug.gestures]
-    rows = [f"{_ms(m.start - t0)},{_ms(m.end - t0)},{m.label}" for m in marks]
-    return "\n".join([ANNOTATIONS_HEADER, *rows]) + "\n"
-
-
-def truth_csv(hug: Hug, samples: Samples, line: Sequence[Touch]) -> str:
-    """The truth's segments over the hug, contiguous from 0 to its last sample (idle before
-    the truth's first message)."""
-    t0, t1 = float(samples.t[hug.first]), float(samples.t[hug.stop - 1])
-    if not line or line[0].since > t0:
-        line = [Touch(t0, "idle", False, 0, 0), *line]
-    parts: list[Mark] = []
-    for start, stop, touch in _segments(line, t1):
-        lo, hi = max(start, t0), min(stop, t1)
-        if hi <= lo:
-            continue
-        if parts and parts[-1].label == touch.action:  # idle from one hug into the next
-            parts[-1] = Mark(parts[-1].start, hi, touch.action)
-        else:
-            parts.append(Mark(lo, hi, touch.action))
-    rows = [f"{_ms(m.start - t0)},{_ms(m.end - t0)},{m.label}" for m in parts]
-    return "\n".join([TRUTH_HEADER, *rows]) + "\n"
-
-
-def manifest(
-    plan_: Plan,
-    samples: Samples,
-    has_truth: bool,
-    source: dict[str, Any],
-    versions: dict[str, str],
-) -> dict[str, Any]:
-    """manifest.json: the corpus header, where it came from, its participants and hugs."""
-    rate = 1.0 / float(np.median(np.diff(samples.t))) if len(samples) > 1 else 0.0
-    users = sorted({h.user_id for h in plan_.hugs})
-    visitor = {h.user_id: h.visitor for h in plan_.hugs}
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "generator": {"package": "common.tools.export", **versions},
-        "source": {
-            **source,
-            "contact": plan_.contact_source,
-            "annotations": plan_.annotation_source,
-        },
-        "sample_rate_hz": round(rate, 2),
-        "labels": list(LABELS),
-        "participants": [{"user_id": u, "visitor": visitor[u]} for u in users],
-        "hugs": [_entry(h, samples, has_truth) for h in plan_.hugs],
-    }
-
-
-def _entry(hug: Hug, samples: Samples, has_truth: bool) -> dict[str, Any]:
-    t0, t1 = float(samples.t[hug.first]), float(samples.t[hug.stop - 1])
-    paths = {"samples": f"{hug.stem}.samples.csv", "annotations": f"{hug.stem}.annotations.csv"}
-    if has_truth:
-        paths["truth"] = f"{hug.stem}.truth.csv"
-    return {
-        "hug_id": hug.hug_id,
-        "user_id": hug.user_id,
-        "index": hug.index,
-        "instructed_action": "free",
-        "robot_response": "live",
-        "n_samples": hug.stop - hug.first,
-        "duration_s": round(t1 - t0, 3),
-        "start_unix": round(t0, 3),
-        "missing_samples": hug.missing,
-        **paths,
-    }
-
-
-def summary(plan_: Plan, samples: Samples) -> dict[str, Any]:
-    """What was written, for the report: counts, and gesture intervals and seconds per label."""
-    per_label: dict[str, list[float]] = {}
-    for hug in plan_.hugs:
-        for m in hug.gestures:
-            per_label.setdefault(m.label, []).append(m.end - m.start)
-    return {
-        "hugs": len(plan_.hugs),
-        "users": len({h.user_id for h in plan_.hugs}),
-        "samples": sum(h.stop - h.first for h in plan_.hugs),
-        "recording_samples": len(samples),
-        "gestures": {k: (len(v), round(sum(v), 1)) for k, v in sorted(per_label.items())},
-        "missing": sum(g.missing for g in plan_.gaps),
-        "gaps": sum(1 for g in plan_.gaps if g.missing),
-        "largest_gap": max(plan_.gaps, key=lambda g: g.missing, default=None),
-        "restarts": sum(1 for g in plan_.gaps if g.missing == 0),
-    }

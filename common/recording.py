@@ -12,6 +12,8 @@ as a message.
 Chunks are compressed (lz4 by default, zstd on request) and the recorder closes a chunk at
 least every second, so a recorder killed without warning leaves a file readable up to its last
 complete chunk (``read_records`` falls back to a linear scan when the summary is missing).
+Writing and reading stay in one module, because they must agree on every channel, field and
+metadata name of the file.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import math
 import platform
 import struct
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Final
 
@@ -116,45 +118,6 @@ def _head(payload: bytes) -> tuple[str, int, float] | None:
         and 0 <= t < 1e11
     )
     return (kind, seq, float(t)) if ok else None
-
-
-@dataclass
-class SeqGaps:
-    """Messages missing between consecutive sequence numbers, per key.
-
-    A key can have several publishers (sim/truth has three); their numbers are told apart as
-    separate streams: each message continues the stream whose last number is the highest
-    below its own (within ``reach``), or starts a new one. A number at or below a stream's
-    last is a restart or a reordering, counted apart.
-    """
-
-    reach: int = 1_000
-    streams: dict[str, list[int]] = field(default_factory=dict)
-    missing: dict[str, int] = field(default_factory=dict)
-    restarts: dict[str, int] = field(default_factory=dict)
-
-    def see(self, key: str, seq: int) -> int:
-        """Record ``seq`` on ``key``; returns how many numbers were skipped before it."""
-        lasts = self.streams.setdefault(key, [])
-        below = [i for i, last in enumerate(lasts) if last < seq <= last + self.reach]
-        if not below:
-            if lasts and seq <= max(lasts):
-                self.restarts[key] = self.restarts.get(key, 0) + 1
-            if len(lasts) < 16:
-                lasts.append(seq)
-            else:
-                lasts[lasts.index(min(lasts))] = seq
-            return 0
-        i = max(below, key=lambda j: lasts[j])
-        skipped = seq - lasts[i] - 1
-        lasts[i] = seq
-        if skipped:
-            self.missing[key] = self.missing.get(key, 0) + skipped
-        return skipped
-
-    @property
-    def total(self) -> int:
-        return sum(self.missing.values())
 
 
 def run_metadata(

@@ -13,20 +13,20 @@ import sys
 import threading
 import time
 from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING, Final
+from typing import TYPE_CHECKING
 
 from common.bus import BusUnavailableError, open_session
 from common.config import BusSettings
 from common.keys import Keys
 from common.messages import ServiceStatus
+from common.tools.bus_options import Subparsers
+from common.tools.bus_taps import POLL_S, ServiceWatch
 
 if TYPE_CHECKING:
     from common.runtime import ServiceSettings
 
-_POLL_S: Final = 0.05
 
-
-def configure(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def configure(sub: Subparsers) -> None:
     wait = sub.add_parser(
         "wait",
         help="wait until services are alive and running (healthchecks, scripts)",
@@ -67,8 +67,6 @@ def as_client(bus: BusSettings) -> BusSettings:
 
 
 def run(settings: ServiceSettings, args: argparse.Namespace) -> int:
-    from common.tools.bus import ServiceWatch
-
     keys = Keys(settings.bus.robot)
     started = time.monotonic()
     gave_up = threading.Event()  # --timeout bounds the wait for a router too
@@ -97,7 +95,7 @@ def run(settings: ServiceSettings, args: argparse.Namespace) -> int:
                 for name, reason in missing.items():
                     print(f"{name}: {reason}", file=sys.stderr)
                 return 1
-            time.sleep(_POLL_S)
+            time.sleep(POLL_S)
     finally:
         watch.close()
         session.close()

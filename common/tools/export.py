@@ -1,8 +1,9 @@
 """``huggiebot export FILE.mcap OUT/``: a recording's chest data as a training corpus.
 
 Reads chest/sample, perception/contact and sim/truth from the recording, cuts the hugs
-(``common.corpus_export``), and writes the corpus format of docs/corpus-format.md, which
-``huggiebot train --base CORPUS --add OUT`` takes as a new torso's recordings.
+(``common.corpus_export``), and writes the corpus format of docs/corpus-format.md
+(``common.export_files``), which ``huggiebot train --base CORPUS --add OUT`` takes as a new
+torso's recordings.
 """
 
 from __future__ import annotations
@@ -27,16 +28,12 @@ from common.corpus_export import (
     Plan,
     Samples,
     Touch,
-    annotations_csv,
     check_user,
-    manifest,
     parse_annotations,
     plan,
-    samples_csv,
-    summary,
     timeline,
-    truth_csv,
 )
+from common.export_files import annotations_csv, manifest, samples_csv, summary, truth_csv
 from common.keys import InvalidKeyError, robot_of
 from common.messages import ChestSample, ContactEvent, SimTruth
 from common.recording import NS, Record, RecordingError, read_records

@@ -28,6 +28,7 @@ from common.keys import ROOT, Keys, service_of_alive
 from common.messages import Message, message_types
 from common.recording import LIVELINESS, NS, RecordingError, read_records
 from common.runtime import Service, ServiceSettings
+from common.tools.tool_keys import resolve_key
 from common.view import layout, sinks
 from common.view.bridge import Bridge, Entry, Options
 
@@ -137,7 +138,7 @@ def _pattern(keys: Keys, keyexpr: str | None, *, for_file: bool) -> zenoh.KeyExp
     if keyexpr is None:
         text = f"{ROOT}/**" if for_file else keys.all
     else:
-        text = keyexpr if keyexpr.startswith(ROOT + "/") else f"{ROOT}/{keys.robot}/{keyexpr}"
+        text = resolve_key(keys, keyexpr)
     try:
         return zenoh.KeyExpr(text)
     except zenoh.ZError:

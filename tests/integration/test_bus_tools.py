@@ -35,7 +35,9 @@ def test_list_keys_hz_and_echo_against_a_running_publisher(procs: Procs, bus_por
     with Probe(bus_port, Keys("huggie").status("ticker"), ServiceStatus) as status:
         wait_until(status.snapshot, timeout=30)  # the ticker is up and has a status out
     echo = ["bus", "echo", "chest/sample", "--json", "--field", "mic", "--field", "seq"]
-    say = ["bus", "pub", "behavior/say", "speech", "text=hello", "--count", "200", "--rate", "10"]
+    # bus options anywhere after the action, between its positionals too
+    say = ["bus", "pub", "behavior/say", "--robot", "huggie", "speech", "text=hello"]
+    say += ["--count", "200", "--rate", "10"]
     pub = procs.huggiebot(*say, name="pub")  # runs past the end; stopped with the others
     tools = {
         "list": procs.huggiebot("bus", "list", "--robot", "huggie", name="list"),
@@ -104,7 +106,7 @@ def test_wait_returns_once_the_service_is_up(procs: Procs) -> None:
 
 
 def test_wait_fails_at_its_timeout_and_says_why(procs: Procs) -> None:
-    waiter = procs.huggiebot("bus", "wait", "sensor", "arms", "--timeout", "1", name="wait")
+    waiter = procs.huggiebot("bus", "wait", "sensor", "--timeout", "1", "arms", name="wait")
     assert waiter.wait(timeout=60) == 1
     assert "sensor: no liveliness token" in waiter.stderr()
     assert "arms: no liveliness token" in waiter.stderr()

@@ -39,15 +39,10 @@ from common.messages import (
     wire_encoding,
 )
 from common.rates import KeyTally, SeqGaps, Stream, intervals
-from common.tools.bus import (
-    Header,
-    declared_publishers,
-    keys_rows,
-    list_settled,
-    no_match_note,
-    peek,
-    senders_of,
-)
+from common.tools.bus_keys import declared_publishers, keys_rows
+from common.tools.bus_list import list_settled
+from common.tools.bus_taps import no_match_note
+from common.tools.bus_wire import Header, peek, senders_of
 from tests.unit.test_messages import message_strategy
 
 T = 1_700_000_000.25
@@ -353,6 +348,43 @@ def test_keys_rows_show_kind_encoding_and_publishers() -> None:
 def test_bus_options_work_before_and_after_the_action(argv: list[str], bus: dict[str, str]) -> None:
     args = build_parser(only="bus").parse_args(argv)
     assert dict(source_from(args).overrides["bus"]) == bus
+
+
+# every action with its positionals, and where a bus option can go: before the action, right
+# after it, between its positionals, at the end
+ACTION_LINES = {
+    "list": ["list"],
+    "keys": ["keys", "chest/*"],
+    "hz": ["hz", "chest/sample"],
+    "echo": ["echo", "chest/sample"],
+    "pub": ["pub", "behavior/say", "speech", "text=hi"],
+    "wait": ["wait", "sensor", "arms"],
+}
+
+
+def _with_robot_at(line: list[str], where: int) -> list[str]:
+    return ["bus", *line[:where], "--robot", "r2", *line[where:]]
+
+
+@pytest.mark.parametrize(
+    ("action", "where"),
+    [(a, w) for a, line in ACTION_LINES.items() for w in range(len(line) + 1)],
+)
+def test_every_action_takes_bus_options_anywhere(action: str, where: int) -> None:
+    line = ACTION_LINES[action]
+    args = build_parser(only="bus").parse_args(_with_robot_at(line, where))
+    assert args.action == action
+    assert dict(source_from(args).overrides["bus"]) == {"robot": "r2"}
+    plain = build_parser(only="bus").parse_args(["bus", *line])
+    same = {k: v for k, v in vars(plain).items() if k != "robot"}
+    assert {k: v for k, v in vars(args).items() if k != "robot"} == same
+
+
+def test_pub_options_between_its_positionals() -> None:
+    argv = ["bus", "pub", "k", "--count", "3", "chest_sample", "--log-level", "debug", "mic=1"]
+    args = build_parser(only="bus").parse_args(argv)
+    assert (args.keyexpr, args.kind, args.fields, args.count) == ("k", "chest_sample", ["mic=1"], 3)
+    assert source_from(args).overrides["log"] == {"level": "debug"}
 
 
 def test_logging_options_after_the_action() -> None:

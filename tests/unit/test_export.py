@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common import corpus_export
+from common import corpus_export, export_files
 from common.cli import main
 from common.keys import Keys
 from common.messages import ChestSample, ContactEvent, Message, SimTruth
@@ -166,13 +166,13 @@ def close_intervals(
 
 
 def test_the_vocabulary_is_the_corpus_format() -> None:
-    assert corpus_export.FORMAT == sim_corpus.FORMAT
-    assert corpus_export.FORMAT_VERSION == sim_corpus.FORMAT_VERSION
-    assert corpus_export.LABELS == LABEL_NAMES
+    assert export_files.FORMAT == sim_corpus.FORMAT
+    assert export_files.FORMAT_VERSION == sim_corpus.FORMAT_VERSION
+    assert export_files.LABELS == LABEL_NAMES
     assert tuple(a.value for a in Action) == corpus_export.ACTIONS
-    assert corpus_export.SAMPLES_HEADER == sim_corpus.SAMPLES_HEADER
-    assert corpus_export.ANNOTATIONS_HEADER == sim_corpus.ANNOTATIONS_HEADER
-    assert corpus_export.TRUTH_HEADER == sim_corpus.TRUTH_HEADER
+    assert export_files.SAMPLES_HEADER == sim_corpus.SAMPLES_HEADER
+    assert export_files.ANNOTATIONS_HEADER == sim_corpus.ANNOTATIONS_HEADER
+    assert export_files.TRUTH_HEADER == sim_corpus.TRUTH_HEADER
 
 
 def origin(session: Session, contact_on: float) -> float:
@@ -210,7 +210,7 @@ def test_the_samples_truth_column_is_the_truth_at_each_sample(
     code, out, _ = export(capsys, mcap, tmp_path / "out")
     assert code == 0 and "contact from truth" in out
     rows = (tmp_path / "out" / "V01" / "H01.samples.csv").read_text().splitlines()
-    assert rows[0] == corpus_export.SAMPLES_HEADER
+    assert rows[0] == export_files.SAMPLES_HEADER
     hug = session.hugs[0]
     landing = next(s for s in hug.trace.segments if s.action.has_contact).start_s
     k = round((hug.start - origin(session, hug.start + landing)) * RATE)

@@ -16,7 +16,6 @@ from common.recording import (
     UNDECODABLE,
     Record,
     RecordingWriter,
-    SeqGaps,
     classify,
     liveliness_payload,
     read_info,
@@ -24,6 +23,7 @@ from common.recording import (
     run_metadata,
 )
 from common.schemas import message_schema
+from common.tools.record_tally import GapsPerKey, Tally
 
 T0 = 1_800_000_000.0
 CHEST = "huggiebot/huggie/chest/sample"
@@ -133,7 +133,7 @@ def test_every_message_kind_has_a_schema_naming_all_its_fields() -> None:
 
 
 def test_gaps_are_counted_per_publisher_stream() -> None:
-    gaps = SeqGaps()
+    gaps = GapsPerKey()
     for seq in (1, 2, 3, 5, 6):  # one publisher, 4 lost
         gaps.see("a", seq)
     for a, b in zip(range(1, 50), range(2, 200, 4), strict=False):  # two interleaved
@@ -142,3 +142,20 @@ def test_gaps_are_counted_per_publisher_stream() -> None:
     assert gaps.missing == {"a": 1, "b": 3 * 48}
     gaps.see("a", 1)  # a restart
     assert gaps.restarts["a"] == 1 and gaps.missing["a"] == 1
+
+
+def test_the_recorders_tally_reports_losses_per_key_and_for_the_file() -> None:
+    tally = Tally()
+    for seq in (1, 2, 5):
+        tally.add(classify(CHEST, _chest(seq - 1), 0))
+    tally.add(Record("huggiebot/huggie/alive/arms", LIVELINESS, 0, 0, 0, liveliness_payload(True)))
+    tally.add(classify(CHEST, b"junk", 0))
+    assert tally.summary()["missing_per_key"] == f"{CHEST}=2"
+    assert tally.report()[1:] == [
+        "missing by sequence number (lost before they reached us):",
+        f"  {CHEST}: 2",
+        "1 undecodable payload(s) kept as 'undecodable'",
+    ]
+    assert "5 messages" in tally.progress_line(1.0) and "2 missing by seq" in tally.progress_line(
+        1.0
+    )
