@@ -1,7 +1,8 @@
-"""Shared bits of the benchmark scripts: machine description and percentiles."""
+"""Shared bits of the benchmark scripts: the command line's opening, the machine, percentiles."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 
@@ -23,3 +24,19 @@ def machine() -> str:
 
 def pct(values: list[float] | np.ndarray, q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if len(values) else float("nan")
+
+
+def bench_parser(doc: str | None, quick_help: str = "a short smoke run") -> argparse.ArgumentParser:
+    """A benchmark's command line: its docstring as the help, and ``--quick``."""
+    parser = argparse.ArgumentParser(
+        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    return parser
+
+
+def begin(parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """The arguments, after the machine the figures are measured on is printed."""
+    args = parser.parse_args()
+    print(f"machine: {machine()}")
+    return args

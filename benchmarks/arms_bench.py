@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -25,11 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import machine, pct
+from benchmarks._common import begin, bench_parser, pct
 from common.keys import Keys
 from common.messages import (
     ArmCommand,
     ArmEvent,
+    ArmState,
     Heartbeat,
     JointCommand,
     JointFeedback,
@@ -169,6 +169,7 @@ def bus_figures(trials: int) -> tuple[dict[str, object], list[float], list[float
                 Probe(port, KEYS.status("arms"), ServiceStatus) as status,
                 Probe(port, either_arm(KEYS.driver_feedback("left")), JointFeedback) as feedback,
                 Probe(port, either_arm(KEYS.driver_command("left")), JointCommand) as commands,
+                Probe(port, KEYS.arms_state, ArmState) as states,
             ):
                 wait_until(
                     lambda: status.snapshot() and status.snapshot()[-1].detail["feedback"], 30
@@ -199,7 +200,10 @@ def bus_figures(trials: int) -> tuple[dict[str, object], list[float], list[float
                     stand.person(0.0)
                     stand.command("rest", f"r{trial}")
                     wait_event(events, "at_rest", f"r{trial}", stand, 30)
-                detail = dict(status.snapshot()[-1].detail)
+                detail: dict[str, object] = dict(status.snapshot()[-1].detail)
+                span = states.arrivals[-1] - states.arrivals[0] if states.arrivals else 0.0
+                if span > 0:
+                    detail["state_rate_hz"] = round((len(states.arrivals) - 1) / span, 1)
         finally:
             burner.kill()
             burner.wait(timeout=5)
@@ -208,12 +212,7 @@ def bus_figures(trials: int) -> tuple[dict[str, object], list[float], list[float
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--quick", action="store_true", help="a short smoke run")
-    args = parser.parse_args()
-    print(f"machine: {machine()}")
+    args = begin(bench_parser(__doc__))
     alone, with_controller = simulator_speed(1 if args.quick else 3)
     print(
         f"simulator (two arms + torso, hugging): {alone:.1f}x real time on one core "
@@ -225,6 +224,7 @@ def main() -> None:
         f"p50 {detail.get('loop_jitter_p50_ms')} ms, p99 {detail.get('loop_jitter_p99_ms')} ms, "
         f"overruns {detail.get('loop_overruns')} (target p99 <= 2 ms)"
     )
+    print(f"ArmState received on the bus: {detail.get('state_rate_hz')} Hz (target 100 Hz)")
     if to_command:
         print(
             "torque reading over 20 Nm -> opening JointCommand: "

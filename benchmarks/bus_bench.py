@@ -24,7 +24,7 @@ from pathlib import Path
 
 import zenoh
 
-from benchmarks._common import machine, pct
+from benchmarks._common import bench_parser, machine, pct
 from common.bus import open_session
 from common.certs import make_folder
 from common.config import BusSettings
@@ -116,10 +116,7 @@ def measure(mode: str, port: int, rate: float, count: int, certs: str = "") -> d
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--quick", action="store_true", help="fewer samples (a smoke run)")
+    parser = bench_parser(__doc__, quick_help="fewer samples (a smoke run)")
     parser.add_argument("--publish", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publish:

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 import sys
 import tempfile
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import machine, pct
+from benchmarks._common import begin, bench_parser, pct
 
 
 def window_latency(model_path: Path, n: int) -> None:
@@ -63,8 +62,8 @@ def window_latency(model_path: Path, n: int) -> None:
     )
 
 
-def train_grid(corpus: Path, out: Path) -> Path:
-    start = time.monotonic()
+def train(corpus: Path, out: Path, model: Path, *extra: str) -> None:
+    """``huggiebot train`` on ``corpus`` (report in ``out``, model at ``model``), quietly."""
     subprocess.run(
         [
             sys.executable,
@@ -72,30 +71,32 @@ def train_grid(corpus: Path, out: Path) -> Path:
             "common.cli",
             "train",
             str(corpus),
+            *extra,
             "--out",
-            str(out / "run"),
+            str(out),
             "--model",
-            str(out / "model.onnx"),
+            str(model),
         ],
         check=True,
         stdout=subprocess.DEVNULL,
     )
+
+
+def train_grid(corpus: Path, out: Path) -> Path:
+    started = time.monotonic()
+    train(corpus, out / "run", out / "model.onnx")
     print(
         f"27-configuration grid, both protocols, 32 users x 16 hugs: "
-        f"{time.monotonic() - start:.0f} s wall including the final model (target <= 180 s)"
+        f"{time.monotonic() - started:.0f} s wall including the final model (target <= 180 s)"
     )
     return out / "model.onnx"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--quick", action="store_true")
+    parser = bench_parser(__doc__)
     parser.add_argument("--skip-grid", action="store_true", help="train with --quick instead")
     parser.add_argument("--robots", type=int, nargs="*", default=[50, 100, 200, 300])
-    args = parser.parse_args()
-    print(f"machine: {machine()}")
+    args = begin(parser)
     from sim.touch.corpus import write_corpus
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,22 +104,7 @@ def main() -> None:
         corpus = write_corpus(root / "corpus", users=8 if args.quick else 32, seed=0)
         if args.skip_grid or args.quick:
             model = root / "model.onnx"
-            subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "common.cli",
-                    "train",
-                    str(corpus),
-                    "--quick",
-                    "--out",
-                    str(root / "run"),
-                    "--model",
-                    str(model),
-                ],
-                check=True,
-                stdout=subprocess.DEVNULL,
-            )
+            train(corpus, root / "run", model, "--quick")
         else:
             model = train_grid(corpus, root)
         window_latency(model, 500 if args.quick else 5000)

@@ -62,7 +62,7 @@ def _cpu_s(proc: subprocess.Popen[bytes], timeout: float) -> float:
             return usage.ru_utime + usage.ru_stime
         time.sleep(0.05)
     proc.kill()
-    raise RuntimeError(f"{proc.args} did not finish in {timeout} s")
+    raise RuntimeError(f"{proc.args!r} did not finish in {timeout} s")
 
 
 def _summary(path: Path) -> dict[str, str]:

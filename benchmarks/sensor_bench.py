@@ -10,7 +10,6 @@ service's own line-in → published time from above.
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import machine, pct
+from benchmarks._common import begin, bench_parser, pct
 from common.keys import Keys
 from common.messages import ChestSample, ServiceStatus
 from services.sensor.protocol import format_line, parse_line
@@ -70,9 +69,9 @@ def line_to_bus(seconds: float) -> tuple[list[float], int, ServiceStatus | None]
                     Probe(port, Keys("huggie").status("sensor"), ServiceStatus) as status,
                 ):
                     time.sleep(3.0)  # the sensor connects
-                    start = len(board.sent)
+                    first = len(board.sent)
                     time.sleep(seconds)
-                    sent = board.sent[start:]
+                    sent = board.sent[first:]
                     time.sleep(1.2)
                     last = status.snapshot()[-1] if status.snapshot() else None
                     arrivals = {
@@ -101,15 +100,12 @@ def corpus_seconds() -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--quick", action="store_true", help="a short smoke run")
-    args = parser.parse_args()
-    print(f"machine: {machine()}")
+    args = begin(bench_parser(__doc__))
     print(f"line parser: {parser_rate(50_000):,.0f} lines/s on one core (target >= 200,000)")
     print(f"32 x 16 corpus generated and written: {corpus_seconds():.1f} s (target <= 30 s)")
-    delays, sent, status = line_to_bus(5.0 if args.quick else 30.0)
+    seconds = 5.0 if args.quick else 30.0
+    delays, sent, status = line_to_bus(seconds)
+    print(f"ChestSample rate on the bus: {len(delays) / seconds:.1f} Hz (board at 45 Hz)")
     if status is not None:
         d = status.detail
         print(

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -23,7 +22,7 @@ import cv2
 import numpy as np
 import zenoh
 
-from benchmarks._common import machine, pct
+from benchmarks._common import begin, bench_parser, pct
 from common.bus import open_session
 from common.config import BusSettings
 from common.keys import Keys
@@ -135,12 +134,7 @@ def through_the_bus(batch: list[DepthFrame], seconds: float) -> tuple[list[float
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--quick", action="store_true", help="a short smoke run")
-    args = parser.parse_args()
-    print(f"machine: {machine()}")
+    args = begin(bench_parser(__doc__))
     batch = frames(60 if args.quick else 120)
     render, noise = sim_ms(10 if args.quick else 30)
     print(f"simulated camera, two people: render {render:.1f} ms + noise {noise:.1f} ms a frame")

@@ -86,10 +86,10 @@ def test_the_arms_service_hugs_the_simulated_person_over_the_bus(
         arms = procs.huggiebot("arms", name="arms", env={"HUGGIEBOT_ARMS_WATCHDOG_S": "2"})
         sim.wait_for_output("simulated JACO arms ready", timeout=20)
         wait_until(lambda: states.snapshot() and states.snapshot()[-1].phase == "rest", 20)
-        before, started = len(states.snapshot()), time.monotonic()
-        time.sleep(1.0)
-        rate = (len(states.snapshot()) - before) / (time.monotonic() - started)
-        assert 85 <= rate <= 110, rate
+        before = len(states.snapshot())
+        wait_until(lambda: len(states.snapshot()) >= before + 50, 10)  # the state keeps coming
+        seqs = [m.seq for m in states.snapshot()]
+        assert seqs == sorted(set(seqs))  # in order, none twice (its rate: arms_bench.py)
 
         behavior.send("invite", "i1")
         event(events, "invite_reached", "i1", timeout=MOVE_S)

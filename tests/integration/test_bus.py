@@ -14,6 +14,7 @@ from common.bus import open_session
 from common.config import BusSettings
 from common.keys import Keys
 from common.messages import ServiceStatus
+from tests.helpers.bus_ready import wait_matched
 from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.integration
@@ -131,7 +132,7 @@ def test_garbage_on_the_bus_is_counted_not_passed_on(procs: Procs, bus_port: int
     session = open_session(BusSettings(port=bus_port))
     try:
         pub = session.declare_publisher(Keys("huggie").chest_sample)
-        time.sleep(0.5)
+        wait_matched(pub)  # the echo's subscription has reached this session
         for payload in (b"garbage", b"\x93\x01\x02", b"\xc1" * 10, b"x" * 5000):
             pub.put(payload)
         pub.undeclare()
@@ -157,7 +158,7 @@ def test_typed_subscriber_refuses_oversize_payloads_before_decoding(bus_port: in
         wait_until(lambda: service.state == "running", timeout=10)
         session = open_session(BusSettings(port=bus_port))
         pub = session.declare_publisher(service.keys.chest_sample)
-        time.sleep(0.5)
+        wait_matched(pub)
         pub.put(b"\x95" + b"x" * 500)
         pub.put(b"garbage")
         pub.put(ChestSample(seq=1, t=time.time(), pressure_pa=100_000.0, mic=3).encode())
@@ -193,7 +194,7 @@ def test_client_without_router_can_exit_with_a_clear_message(procs: Procs) -> No
 def test_peer_keeps_running_alone_and_connects_when_a_peer_appears(procs: Procs) -> None:
     ticker = procs.start(TICKER, name="ticker")
     ticker.wait_for_output("bus open: peer mode", timeout=10)
-    time.sleep(1.0)
+    time.sleep(1.0)  # the test: a second alone on the bus, with nobody to talk to
     assert ticker.popen.poll() is None
     echo = procs.huggiebot("bus", "echo", "chest/sample", "--count", "5", name="echo")
     assert echo.wait(timeout=15) == 0

@@ -20,6 +20,7 @@ from common.config import BusSettings
 from common.keys import Keys
 from common.messages import ArmCommand, ArmEvent, Heartbeat, JointCommand, Message
 from tests.helpers.bus_probe import Probe
+from tests.helpers.bus_ready import send_until
 from tests.helpers.bus_send import Sender
 from tests.helpers.procs import Proc, Procs, wait_until
 
@@ -75,6 +76,21 @@ def command(sender: str, seq: int, kind: str = "invite", age_s: float = 0.0) -> 
     )
 
 
+def heard_invites(behavior: Sender, events: Probe[ArmEvent]) -> list[ArmCommand]:
+    """Invitations, each a new number, sent until the arms' answer to one is heard, then until
+    the answer to the last: every later event answers a later command."""
+    base = int(time.time() * 1e6)
+    sent: list[ArmCommand] = []
+
+    def invite(n: int) -> None:
+        sent.append(command("behavior", base + n))
+        behavior.put(KEYS.arms_command, sent[-1])
+
+    send_until(invite, events.snapshot, timeout=10)
+    wait_until(lambda: [e for e in events.snapshot() if e.command_id == sent[-1].id], 5)
+    return sent
+
+
 def _open_with_tls(port: int, tls: dict[str, str]) -> zenoh.Session:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
@@ -121,24 +137,28 @@ def test_only_behavior_may_command_the_arms_and_only_the_arms_may_drive(
         secure.sender("behavior") as behavior,
         secure.sender("arms") as arms_cert,
     ):
-        time.sleep(0.5)  # the probes' subscriptions reach the router
-        base = int(time.time() * 1e6)
-        perception.put(KEYS.arms_command, command("behavior", base + 1))
-        perception.put(KEYS.driver_command("left"), _velocities(seq=1))
-        time.sleep(QUIET_S)
-        assert events.snapshot() == [], "the arms answered a command the router should drop"
-        assert driver.snapshot() == [], "a driver command from perception reached the driver"
+        # The allowed first, sent again until heard: the listeners are then known to be
+        # subscribed, so silence after the forbidden ones is the router's doing.
+        invites = heard_invites(behavior, events)
+        assert all(
+            e.kind == "refused" and "waiting for joint feedback" in str(e.detail["reason"])
+            for e in events.snapshot()
+        )
+        moves: list[int] = []
 
-        behavior.put(KEYS.arms_command, command("behavior", base + 2))
-        arms_cert.put(KEYS.driver_command("left"), _velocities(seq=2))
-        seen = wait_until(
-            lambda: [e for e in events.snapshot() if e.command_id == f"c{base + 2}"], 10
-        )
-        assert seen[0].kind == "refused" and "waiting for joint feedback" in str(
-            seen[0].detail["reason"]
-        )
-        wait_until(driver.snapshot, 5)
-        assert [m.seq for m in driver.snapshot()] == [2]
+        def move(n: int) -> None:
+            moves.append(100 + n)
+            arms_cert.put(KEYS.driver_command("left"), _velocities(seq=moves[-1]))
+
+        send_until(move, driver.snapshot, timeout=5)
+        wait_until(lambda: moves[-1] in [m.seq for m in driver.snapshot()], 5)
+        heard, answered = len(driver.snapshot()), len(events.snapshot())
+        perception.put(KEYS.arms_command, command("behavior", invites[-1].seq + 1))
+        perception.put(KEYS.driver_command("left"), _velocities(seq=1))
+        time.sleep(QUIET_S)  # the test: nothing arrives
+        assert len(events.snapshot()) == answered, "the arms answered a command the router drops"
+        assert all(m.seq >= 100 for m in driver.snapshot()), "perception reached the driver"
+        assert len(driver.snapshot()) == heard
     assert "not among" not in arms.stderr(), "the arms use a key the access table lacks"
 
 
@@ -152,13 +172,18 @@ def test_a_forged_heartbeat_never_reaches_the_watchdog(secure: SecureBus) -> Non
         secure.sender("perception") as forger,
         secure.sender("behavior") as behavior,
     ):
-        time.sleep(0.5)
-        beat = Heartbeat(seq=1, t=time.time(), service="behavior", handled=1)
-        forger.put(KEYS.heartbeat("behavior"), beat)
-        time.sleep(QUIET_S)
-        assert watchdog.snapshot() == []
-        behavior.put(KEYS.heartbeat("behavior"), beat)
-        wait_until(watchdog.snapshot, 5)
+
+        def beat(seq: int) -> Heartbeat:
+            return Heartbeat(seq=seq, t=time.time(), service="behavior", handled=seq)
+
+        send_until(
+            lambda n: behavior.put(KEYS.heartbeat("behavior"), beat(1 + n)), watchdog.snapshot, 5
+        )
+        heard = len(watchdog.snapshot())
+        forger.put(KEYS.heartbeat("behavior"), beat(1000))
+        time.sleep(QUIET_S)  # the test: nothing arrives
+        assert len(watchdog.snapshot()) == heard
+        assert all(b.seq < 1000 for b in watchdog.snapshot())
 
 
 def test_the_arms_refuse_replayed_and_foreign_commands_but_always_release(
@@ -169,8 +194,11 @@ def test_the_arms_refuse_replayed_and_foreign_commands_but_always_release(
         secure.probe(KEYS.arms_event, ArmEvent, "observer") as events,
         secure.sender("behavior") as behavior,
     ):
-        time.sleep(0.5)
-        base = int(time.time() * 1e6)
+        invites = heard_invites(behavior, events)
+        assert all(
+            "waiting for joint feedback" in str(e.detail["reason"]) for e in events.snapshot()
+        )  # taken, then judged
+        first, base = invites[-1], invites[-1].seq
 
         def answer(cmd: ArmCommand) -> ArmEvent:
             before = len(events.snapshot())
@@ -178,13 +206,9 @@ def test_the_arms_refuse_replayed_and_foreign_commands_but_always_release(
             found: list[ArmEvent] = wait_until(lambda: events.snapshot()[before:], 10)
             return found[0]
 
-        first = command("behavior", base + 10)
-        assert "waiting for joint feedback" in str(
-            answer(first).detail["reason"]
-        )  # taken, then judged
         cases = {
             "duplicate": first,  # a recent command replayed
-            "stale": command("behavior", base + 5, age_s=10.0),  # an old one replayed
+            "stale": command("behavior", invites[0].seq - 5, age_s=10.0),  # an old one replayed
             "may not command": command("wizard", base + 30),
         }
         for why, cmd in cases.items():
@@ -196,4 +220,6 @@ def test_the_arms_refuse_replayed_and_foreign_commands_but_always_release(
         assert again.kind in ("accepted", "released"), again
     arms.wait_for_output("release taken although duplicate", timeout=5)
     refusals = arms.stderr().count("event refused")
-    assert refusals == len(cases) + 1, "each refusal (the first invite's too) is a log line"
+    seen = sum(e.kind == "refused" for e in events.snapshot())
+    # each refusal is a log line: the invites' too, though the first may have gone unseen
+    assert seen <= refusals <= len(cases) + len(invites), (seen, refusals, len(invites))

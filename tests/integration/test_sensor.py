@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,6 +17,8 @@ from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.integration
 KEYS = Keys("huggie")
+SETTLE = 20
+"""Lines after the sensor connects before its board clock has settled on the lines' delay."""
 
 
 def ramp_source() -> Iterator[tuple[float, int]]:
@@ -50,23 +51,26 @@ def start_sensor(procs: Procs, board: FakeChestBoard, *extra: str) -> None:
 def test_samples_arrive_at_the_board_rate_with_the_values_sent(
     procs: Procs, board: FakeChestBoard, bus_port: int
 ) -> None:
+    """Every line the board sends arrives, in order and stamped on the board's clock (how fast
+    that is on this machine: benchmarks/sensor_bench.py)."""
     with Probe(bus_port, KEYS.chest_sample, ChestSample) as probe:
         start_sensor(procs, board)
-        wait_until(lambda: len(probe.snapshot()) >= 20, timeout=10)
-        first = len(probe.snapshot())
-        started = time.monotonic()
-        time.sleep(4.0)
+        wait_until(lambda: len(probe.snapshot()) >= SETTLE + 2 * 45, timeout=10)
         got = probe.snapshot()
-        elapsed = time.monotonic() - started
-        rate = (len(got) - first) / elapsed
-        assert 43.0 <= rate <= 47.0, rate
-        seqs = [m.seq for m in got]
-        assert all(b > a for a, b in itertools.pairwise(seqs))
-        match_sent(got, board.sent)
-        times = np.array([m.t for m in got])
-        assert np.all(np.diff(times) > 0)
-        assert abs(times[-1] - time.time()) < 0.5
-        assert probe.invalid == 0
+        assert abs(got[-1].t - time.time()) < 0.5
+    seqs = [m.seq for m in got]
+    assert seqs == list(range(seqs[0], seqs[0] + len(got)))  # numbered without a gap
+    match_sent(got, board.sent)
+    index = {(s.pressure_pa, s.mic): s for s in board.sent}
+    lines = [index[(round(m.pressure_pa, 2), m.mic)] for m in got]
+    first = board.sent.index(lines[0])
+    assert board.sent[first : first + len(got)] == lines  # none of the board's lines lost
+    times = np.array([m.t for m in got])
+    assert np.all(np.diff(times) > 0)
+    board_ms = np.array([line.ms for line in lines[SETTLE:]])
+    since = times[SETTLE:] - times[SETTLE]
+    assert np.abs(since - (board_ms - board_ms[0]) / 1000).max() < 0.05
+    assert probe.invalid == 0
 
 
 def test_faults_are_counted_never_published_and_replug_resumes(
@@ -78,12 +82,14 @@ def test_faults_are_counted_never_published_and_replug_resumes(
     ):
         start_sensor(procs, board)
         wait_until(lambda: len(samples.snapshot()) >= 10, timeout=10)
+        sensor = procs.started[0]
         board.inject(garbage_lines=5, bad_checksum_lines=4, truncated_lines=3, out_of_range_lines=2)
-        time.sleep(0.5)
+        for kind in ("garbage", "bad_checksum", "truncated", "out_of_range"):
+            sensor.wait_for_output(rf"bad line from the chest board \({kind}, 1 so far\)", 5)
         board.reset()
-        time.sleep(0.5)
+        wait_until(lambda: any(s.parse_errors["board_resets"] for s in status.snapshot()), 5)
         board.unplug()
-        time.sleep(1.0)
+        sensor.wait_for_output("chest board not available", timeout=5)  # and retrying
         before_replug = len(samples.snapshot())
         board.replug()
         replugged = time.monotonic()
@@ -112,8 +118,8 @@ def test_faults_are_counted_never_published_and_replug_resumes(
         seqs = [m.seq for m in got]
         assert seqs == sorted(set(seqs))
         assert samples.invalid == 0
-        assert procs.started[0].popen.poll() is None
-        err = procs.started[0].stderr()
+        assert sensor.popen.poll() is None
+        err = sensor.stderr()
         assert "chest board disconnected" in err and "Traceback" not in err
 
 

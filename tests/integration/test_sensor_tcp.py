@@ -39,7 +39,7 @@ def test_samples_over_tcp_and_back_after_the_board_server_closes_and_reopens(
         wait_until(lambda: len(samples.snapshot()) >= 45, timeout=10)
         board.unplug()  # the server closes: the connection and the listening socket
         sensor.wait_for_output("chest board disconnected: lost socket://", timeout=5)
-        time.sleep(1.0)
+        sensor.wait_for_output("chest board not available on socket://", timeout=5)  # retrying
         before = len(samples.snapshot())
         board.replug()
         reopened = time.monotonic()

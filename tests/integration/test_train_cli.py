@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import pickle
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from services.perception.classify import load_classifier
@@ -15,6 +17,19 @@ from sim.touch.corpus import write_corpus
 
 pytestmark = pytest.mark.integration
 CLI = [sys.executable, "-m", "common.cli"]
+
+
+def corpus_sha256(root: Path) -> str:
+    """The corpus's hash as its format defines it: the manifest, then each hug's samples and
+    annotations, in the manifest's order."""
+    manifest = root / "manifest.json"
+    digest = hashlib.sha256(manifest.read_bytes())
+    for hug in json.loads(manifest.read_text())["hugs"]:
+        digest.update((root / hug["samples"]).read_bytes())
+        marks = root / hug["annotations"]
+        if marks.exists():
+            digest.update(marks.read_bytes())
+    return digest.hexdigest()
 
 
 def huggiebot(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
@@ -50,16 +65,25 @@ def test_train_writes_the_report_and_a_loadable_model(
         str(model),
     )
     assert out.returncode == 0, out.stderr
-    assert "paper protocol (random split of segments): test accuracy" in out.stdout
-    assert "user-independent protocol (split by person): test accuracy" in out.stdout
-    assert "88 %" in out.stdout
     report = json.loads((tmp_path / "run" / "report.json").read_text())
-    assert {p["name"] for p in report["protocols"]} == {"paper", "users"}
+    assert report["classes"] == ["hold", "pat", "rub", "squeeze"]
+    protocols = {p["name"]: p for p in report["protocols"]}
+    assert set(protocols) == {"paper", "users"}
+    for protocol in protocols.values():
+        confusion = np.array(protocol["confusion"])
+        assert confusion.shape == (4, 4) and confusion.sum() == protocol["test_segments"]
+        accuracy = np.trace(confusion) / confusion.sum()
+        assert protocol["test_accuracy"] == pytest.approx(accuracy)
+        always_hold = confusion[0].sum() / confusion.sum()  # what "hold" for all would score
+        recall = np.diag(confusion) / confusion.sum(axis=1)
+        assert accuracy >= always_hold + 0.1, (protocol["name"], accuracy, always_hold)
+        assert recall.mean() >= 0.6 and recall.min() >= 0.5, (protocol["name"], recall)
     for name in ("report.md", "confusion_paper.png", "confusion_users.png", "per_user.png"):
         assert (tmp_path / "run" / name).stat().st_size > 0
     meta = load_classifier(str(model)).model.meta
     assert (meta.window, meta.overlap, meta.threshold) == (50, 37, 0.75)
-    assert meta.training_data_sha256 == report["training_data_sha256"]
+    assert meta.classes == ("hold", "pat", "rub", "squeeze")
+    assert meta.training_data_sha256 == report["training_data_sha256"] == corpus_sha256(base)
 
 
 def test_transfer_and_evaluate(corpora: tuple[Path, Path], tmp_path: Path) -> None:
@@ -85,9 +109,17 @@ def test_transfer_and_evaluate(corpora: tuple[Path, Path], tmp_path: Path) -> No
     # 80 % of 3 users' 8 hugs (round(6.4) = 6 each) plus all 8 new-torso hugs
     assert summary["train_recordings"] == 3 * 6 + 8
     assert summary["held_out"] == 3 * 2
+    # held-out segments are about two thirds holds: an always-hold model scores near 0.67
+    assert summary["held_out_accuracy"] >= 0.8, summary
     ev = huggiebot("evaluate", str(new), "--model", str(model), "--out", str(tmp_path / "ev"))
     assert ev.returncode == 0, ev.stderr
-    assert "the paper: 85.9 %" in ev.stdout
+    figures = json.loads((tmp_path / "ev" / "evaluate.json").read_text())
+    assert set(figures["per_user"]) == {"P01", "P02"}
+    assert all(h["detections"] > 0 for h in figures["hugs"]) and len(figures["hugs"]) == 8
+    assert figures["mean_user_accuracy"] >= 0.8
+    # every gesture is seen, soon after it starts (a model that never names one has no delay)
+    delays = figures["median_delay_s"]
+    assert set(delays) == {"pat", "rub", "squeeze"} and all(0 < d < 2.0 for d in delays.values())
     assert (tmp_path / "ev" / "per_user.png").exists()
 
 

@@ -19,6 +19,7 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import walk_in
 from tests.helpers.bus_probe import Probe
+from tests.helpers.bus_ready import send_until
 from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.integration
@@ -95,16 +96,14 @@ def test_vision_follows_a_walk_in_and_survives_bad_frames(procs: Procs, bus_port
         vision = procs.huggiebot("vision", name="vision", env=no_window)
         vision.wait_for_output("reading bus", timeout=20)
         assert not wait_for_services(cam.session, KEYS, ["vision"], timeout_s=10)
-        deadline = time.monotonic() + 10
-        while not users.snapshot():  # until the subscription has reached us
-            assert time.monotonic() < deadline, "no observation within 10 s"
-            cam.send()
-            time.sleep(1 / FPS)
+        # frames of the person standing until vision's answers reach us
+        send_until(lambda _: cam.send(), users.snapshot, timeout=10, every=1 / FPS)
 
         base = cam.t + 1 / FPS
         started = time.monotonic()
         for i in range(int(2.0 * FPS)):
             last = cam.send(i / FPS)
+            # the camera's pace, frame by frame: not a synchronisation
             time.sleep(max(0.0, started + (i + 1) / FPS - time.monotonic()))
         wait_until(lambda: answered(users, last), timeout=5)
         walk = [o for o in users.snapshot() if o.t >= base]

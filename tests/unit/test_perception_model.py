@@ -8,34 +8,12 @@ from pathlib import Path
 import numpy as np
 import onnx
 import pytest
-from skl2onnx import to_onnx
 from sklearn.ensemble import RandomForestClassifier
 
 from services.perception.classify import Classifier
 from services.perception.features import FEATURE_NAMES
-from services.perception.model_file import (
-    GestureModel,
-    ModelFileError,
-    ModelMeta,
-    graph_hash,
-    save,
-)
-
-
-def meta(**over: object) -> ModelMeta:
-    base = dict(
-        window=50,
-        overlap=37,
-        threshold=0.75,
-        features=FEATURE_NAMES,
-        classes=("hold", "pat", "rub", "squeeze"),
-        training_data_sha256="0" * 64,
-        versions={},
-        protocol="test",
-        created="now",
-    )
-    base.update(over)
-    return ModelMeta(**base)  # type: ignore[arg-type]
+from services.perception.model_file import GestureModel, ModelFileError, graph_hash, save
+from tests.helpers.model_files import meta, save_forest
 
 
 @pytest.fixture(scope="module")
@@ -49,15 +27,7 @@ def forest_and_data() -> tuple[RandomForestClassifier, np.ndarray]:
 @pytest.fixture
 def model_path(tmp_path: Path, forest_and_data: tuple[RandomForestClassifier, np.ndarray]) -> Path:
     forest, X = forest_and_data
-    onx = to_onnx(
-        forest,
-        X[:1].astype(np.float32),
-        options={id(forest): {"zipmap": False}},
-        target_opset={"": 17, "ai.onnx.ml": 3},
-    )
-    path = tmp_path / "gesture.onnx"
-    save(path, onx, meta())
-    return path
+    return save_forest(tmp_path / "gesture.onnx", forest, X)
 
 
 def test_onnx_inference_agrees_with_scikit_learn(

@@ -16,8 +16,21 @@ import numpy as np
 import pytest
 
 from common import access, runtime
-from services.arms import admission, contact, core, plausibility, release
+from services.arms import (
+    admission,
+    commands,
+    contact,
+    core,
+    phases,
+    plausibility,
+    release,
+    supervision,
+)
 from services.behavior import core as behavior
+from services.behavior import release as behavior_release
+from services.behavior import timers as behavior_timers
+from services.behavior import transitions as behavior_transitions
+from services.behavior import wizard_rules
 from sim.arms import failsafe
 from tests.unit import (
     test_access,
@@ -104,13 +117,23 @@ def _invite_while_releasing(real: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _stay_where_found(_real: Callable[..., Any]) -> Callable[..., Any]:
-    def recover(self: core.ArmController) -> None:
-        self.fault_reason = ""
-        assert self.measured is not None
-        self.ref = core.JerkLimitedReference(self.measured, self.s.accel_dps2, self.s.jerk_dps3)
-        self.phase = "rest" if core.at_pose(self.measured, core.poses.REST) else "stopped"
+    def recover(c: core.ArmController) -> None:
+        c.fault_reason = ""
+        c.motion.ref = supervision.JerkLimitedReference(c.measured(), c.s.accel_dps2, c.s.jerk_dps3)
+        c.enter(phases.REST)
 
     return recover
+
+
+def _not_while_closing(real: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda phase: phase != phases.CLOSING and real(phase)
+
+
+def _unchecked_phase_change(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def enter(c: core.ArmController, new: Any) -> None:
+        c._phase = new
+
+    return enter
 
 
 def _no_opening(_real: Callable[..., Any]) -> Callable[..., Any]:
@@ -118,7 +141,7 @@ def _no_opening(_real: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _invite_at_start(real: Callable[..., Any]) -> Callable[..., Any]:
-    def initial(*args: Any, **kwargs: Any) -> behavior.BehaviorState:
+    def initial(*args: Any, **kwargs: Any) -> behavior.HugMemory:
         return replace(real(*args, **kwargs), await_user_leave=False)
 
     return initial
@@ -139,12 +162,21 @@ def _everyone_publishes(_real: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _release_only_in_wizard_mode(real: Callable[..., Any]) -> Callable[..., Any]:
-    def outcome(state: behavior.BehaviorState, ev: behavior.WizardTrigger) -> Any:
+    def outcome(state: behavior.HugMemory, ev: behavior.WizardTrigger) -> Any:
         if ev.action == "release" and not state.settings.wizard:
             return state, [behavior.Answer(ev.t, ev.action, False, "wizard mode is off")]
         return real(state, ev)
 
     return outcome
+
+
+def _ignore_stale_input(real: Callable[..., Any]) -> Callable[..., Any]:
+    def on_stale(state: behavior.HugMemory, t: float, which: str) -> Any:
+        if state.phase is behavior.Phase.SQUEEZING:
+            return state, []
+        return real(state, t, which)
+
+    return on_stale
 
 
 C, R, P = test_arms_core, test_arms_release, test_arms_plausibility
@@ -153,22 +185,36 @@ B = test_behavior_core
 RULES = [
     Rule(
         "lean-back release",
-        core,
+        supervision,
         "lean_back",
         _never,
         (lambda: C.test_one_reading_above_the_lean_back_threshold_opens_at_once(False, 20.0),),
     ),
     Rule(
-        "watchdog",
+        "lean-back release while closing",
+        phases,
+        "torque_guarded",
+        _not_while_closing,
+        (C.test_a_lean_back_while_closing_lets_go_at_once,),
+    ),
+    Rule(
+        "an impossible phase change is a fault",
         core.ArmController,
-        "_watchdog",
+        "enter",
+        _unchecked_phase_change,
+        (C.test_an_impossible_phase_change_is_a_fault_that_ends_open,),
+    ),
+    Rule(
+        "watchdog",
+        supervision,
+        "watchdog",
         _never,
         (C.test_watchdog_opens_when_behavior_falls_silent,),
     ),
     Rule(
         "e-stop opens",
-        core.ArmController,
-        "_stopped",
+        supervision,
+        "after_estop",
         _never,
         (C.test_estop_around_a_person_stands_still_then_opens_slowly,),
     ),
@@ -181,8 +227,8 @@ RULES = [
     ),
     Rule(
         "a restart or a cleared fault opens the arms",
-        core.ArmController,
-        "_recover",
+        supervision,
+        "recover",
         _stay_where_found,
         (
             C.test_parked_arms_start_at_rest_and_elsewhere_open_then_rest,
@@ -191,22 +237,22 @@ RULES = [
     ),
     Rule(
         "release accepted in every phase",
-        core.ArmController,
-        "_refusal",
+        commands,
+        "refusal",
         _refuse_release_when_stopped,
         (lambda: C.test_release_is_accepted_and_answered_in_every_phase("stopped"),),
     ),
     Rule(
         "no invitation while letting someone go",
-        core.ArmController,
-        "_refusal",
+        commands,
+        "refusal",
         _invite_while_releasing,
         (C.test_parked_arms_start_at_rest_and_elsewhere_open_then_rest,),
     ),
     Rule(
         "tracking fault",
-        core.ArmController,
-        "_tracking_lost",
+        supervision,
+        "tracking_lost",
         _false,
         (C.test_a_joint_that_does_not_follow_its_commands_is_a_fault,),
     ),
@@ -250,14 +296,14 @@ RULES = [
     ),
     Rule(
         "release re-sent until answered",
-        behavior,
-        "_resend_release",
+        behavior_release,
+        "resend_release",
         _no_timer,
         (B.test_a_release_nobody_answers_faults_loudly_and_keeps_releasing,),
     ),
     Rule(
         "an operator's release is taken in any mode",
-        behavior,
+        wizard_rules,
         "_wizard_outcome",
         _release_only_in_wizard_mode,
         (
@@ -270,14 +316,14 @@ RULES = [
     ),
     Rule(
         "closing has a timeout",
-        behavior,
+        behavior_timers,
         "_closing_expiry",
         _no_timer,
         (B.test_closing_that_never_finishes_releases,),
     ),
     Rule(
         "a silent status releases",
-        behavior,
+        behavior_timers,
         "_status_expiry",
         _no_timer,
         (
@@ -288,10 +334,21 @@ RULES = [
     ),
     Rule(
         "silent perception releases",
-        behavior,
+        behavior_timers,
         "_stale_expiry",
         _no_timer,
         (B.test_stale_perception_releases,),
+    ),
+    Rule(
+        "the shell's stale input releases, squeezing too",
+        behavior_transitions,
+        "_on_stale",
+        _ignore_stale_input,
+        (
+            lambda: B.test_stale_input_from_the_shell_releases_in_every_holding_phase(
+                B.Phase.SQUEEZING
+            ),
+        ),
     ),
     Rule(
         "a fresh behavior waits for an empty space",
@@ -350,6 +407,12 @@ RUNTIME_RULES = [
         "_fail",
         _never,
         test_runtime_hardening.test_a_critical_handler_that_raises_runs_every_safe_action_and_exits_70,
+    ),
+    (
+        "a message the full inbox drops is counted",
+        "_overflowed",
+        _never,
+        test_runtime_hardening.test_a_full_inbox_counts_what_it_drops_and_never_drops_a_critical_sample,
     ),
 ]
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from common.config import ConfigError, Source, load
 from services.sensor.core import Sample, SensorCore
 from services.sensor.protocol import Fault, format_line, header_line
-from services.sensor.shell import SensorSettings
+from services.sensor.settings import SensorSettings
 from services.sensor.timing import WRAP_MS, BoardClock, RateMeter
 
 

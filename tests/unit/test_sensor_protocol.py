@@ -59,7 +59,7 @@ def test_the_firmware_formatting_code_agrees_with_python(tmp_path: Path) -> None
         [str(exe)], input=stdin.encode(), capture_output=True, check=True, timeout=30
     ).stdout
     lines = out.split(b"\n")
-    assert lines[0] + b"\r\n" == header_line().replace(b"\r\n", b"") + b"\r\n"
+    assert lines[0] == b"#huggiechest v1 ms,pressure_pa,mic" == header_line().rstrip(b"\r\n")
     for (ms, centipa, mic), line in zip(cases, lines[1:], strict=False):
         assert line + b"\n" == format_line(ms, centipa / 100, mic)
         assert parse_line(line) == Reading(ms, centipa / 100, mic)

@@ -15,7 +15,7 @@ from common.config import ConfigError
 from services.sensor import serial_source
 from services.sensor.protocol import format_line, header_line
 from services.sensor.serial_source import SerialLines, port_problem, waiting
-from services.sensor.shell import SensorSettings
+from services.sensor.settings import SensorSettings
 from tests.helpers.procs import wait_until
 
 
@@ -164,7 +164,7 @@ def test_an_absent_server_is_retried_until_it_listens() -> None:
         probe.bind(("127.0.0.1", 0))
         port = int(probe.getsockname()[1])
     with reading(f"socket://127.0.0.1:{port}") as heard:
-        time.sleep(0.6)
+        time.sleep(0.6)  # the test: retries while nobody listens are not reported as states
         assert heard.states == []
         with socket.create_server(("127.0.0.1", port)) as listener:
             listener.settimeout(5.0)

@@ -98,8 +98,8 @@ def test_pressure_is_quantised_like_a_bme680_at_1x_oversampling(
     trace = population[0].traces[0]
     levels = np.unique(trace.pressure_pa)
     assert np.all(levels == np.floor(levels))  # Adafruit's uint32 pascals
-    k = np.round(levels / spec.pressure_step_pa)
-    on_grid = [np.floor((k + d) * spec.pressure_step_pa) == levels for d in (-1, 0, 1)]
+    k = np.round(levels / 2.88)
+    on_grid = [np.floor((k + d) * 2.88) == levels for d in (-1, 0, 1)]
     assert np.all(np.logical_or.reduce(on_grid))
     assert np.diff(levels).min() >= 2.0
 

@@ -17,6 +17,7 @@ from sim.camera.scenario import stand
 HEIGHTS = (1.35, 1.50, 1.65, 1.80, 1.95)
 DISTANCES = (1.0, 1.5, 2.0, 2.5, 3.0)
 K = Intrinsics(1280, 720, 651.55, 651.55, 640.0, 360.0)
+ALPHA = (720 - 0.5 - 360.0) / 651.55  # the bottom edge's row below the principal point, over f
 
 
 def averaged_height(sim: CameraSim, frames: int = 5) -> float | None:
@@ -43,6 +44,7 @@ def errors(noise: NoiseModel | None) -> dict[tuple[float, float], float]:
 def test_the_papers_alpha_is_half_the_image_below_the_principal_point_over_f() -> None:
     """α = (720 − ½ − 360)/651.55 = 0.55176: b runs from the crown to the bottom edge."""
     assert alpha_for(K) == pytest.approx(0.5518, abs=5e-5)
+    assert alpha_for(K) == pytest.approx(ALPHA, abs=1e-12)
 
 
 def test_eq1_is_exact_for_a_level_pinhole_camera() -> None:
@@ -50,7 +52,7 @@ def test_eq1_is_exact_for_a_level_pinhole_camera() -> None:
         for d in (0.8, 2.0, 4.5):
             crown_row = K.cy - K.fy * (top_m - 1.73) / d + 0.5  # the row below the crown
             b = K.height - crown_row
-            assert eq1(d, b, K.fy, alpha_for(K), 1.73) == pytest.approx(top_m, abs=1e-9)
+            assert eq1(d, b, K.fy, ALPHA, 1.73) == pytest.approx(top_m, abs=1e-9)
 
 
 def test_heights_without_noise_are_within_2_cm() -> None:
@@ -128,8 +130,12 @@ def test_height_of_uses_the_settings_alpha_when_pinned() -> None:
     result = VisionCore(VisionSettings()).process(sim.frame(0.0))
     assert isinstance(result, FrameResult)
     d = result.detections[0]
+    assert d.crown_row is not None and d.head_depth_m is not None
+    depth, b = d.head_depth_m + 0.05, 720 - d.crown_row
     auto = height_of(d, K, 1.73, None, 0.05)
-    pinned = height_of(d, K, 1.73, 0.5518, 0.05)
-    assert auto is not None and pinned is not None
-    assert abs(auto - pinned) < 0.001
+    assert auto is not None
+    assert auto == pytest.approx(depth * b / 651.55 - ALPHA * depth + 1.73, abs=1e-9)
+    assert auto == pytest.approx(1.70, abs=0.03)
+    pinned = height_of(d, K, 1.73, 0.45, 0.05)  # another alpha: another height, by Eq. 1
+    assert pinned == pytest.approx(auto + (ALPHA - 0.45) * depth, abs=1e-9)
     assert REALSENSE.fy == K.fy
