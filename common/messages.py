@@ -9,6 +9,11 @@ decode any key, the version lets a service refuse data it does not understand.
 ``t`` is the source timestamp in seconds (Unix time on the publisher's clock; the sensor maps
 the board's clock onto it) and ``seq`` the publisher's sequence number for that key. Logic
 timers run on ``t``, so a replay at any speed gives the same decisions.
+
+The file is long on purpose: it is the bus's schema, every message in one place, so that a
+reader (or a tool author) sees the whole wire format at once and a change to one message is
+reviewed next to the others; the checks themselves live in ``fields``, the encoding in
+``codec``.
 """
 
 from __future__ import annotations
