@@ -15,6 +15,7 @@ import zenoh
 
 from common.bus import open_session
 from common.config import BusSettings
+from common.fields import Scalar
 from common.keys import Keys
 from common.messages import (
     GESTURES,
@@ -88,7 +89,7 @@ def arm_event(seq: int, t: float, kind: str, **detail: Any) -> ArmEvent:
     return ArmEvent(seq=seq, t=t, command_id="", kind=kind, detail=detail)
 
 
-def service_status(seq: int, t: float, service: str) -> ServiceStatus:
+def service_status(seq: int, t: float, service: str, **detail: Scalar) -> ServiceStatus:
     return ServiceStatus(
         seq=seq,
         t=t,
@@ -100,7 +101,7 @@ def service_status(seq: int, t: float, service: str) -> ServiceStatus:
         dropped_invalid=0,
         dropped_overflow=0,
         handler_errors=0,
-        detail={},
+        detail=detail,
     )
 
 

@@ -14,7 +14,6 @@ import pytest
 from common import messages as msg
 from common.cli import main
 from common.config import ConfigError, Source, load
-from common.fields import Scalar
 from common.keys import Keys
 from services.behavior import core, eq3, mapping
 from services.behavior.rules import CONVENIENCES, HugRules
@@ -274,20 +273,7 @@ def test_ready_when_every_needed_service_is_alive_and_lost_when_one_goes() -> No
 
 
 def _arms_status(phase: str, fault: str = "") -> msg.ServiceStatus:
-    detail: dict[str, Scalar] = {"phase": phase, **({"fault": fault} if fault else {})}
-    return msg.ServiceStatus(
-        seq=1,
-        t=1.0,
-        service="arms",
-        state="running",
-        uptime_s=1.0,
-        received=0,
-        published=0,
-        dropped_invalid=0,
-        dropped_overflow=0,
-        handler_errors=0,
-        detail=detail,
-    )
+    return service_status(1, 1.0, "arms", phase=phase, **({"fault": fault} if fault else {}))
 
 
 def test_alive_arms_waiting_for_their_driver_do_not_make_the_set_ready() -> None:
