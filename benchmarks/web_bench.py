@@ -27,6 +27,8 @@ behavior/say (as behavior would) and listens to arms/command (as the arms would)
 3. Page load. ``page.goto`` → ``body[data-connected='true']`` (WebSocket open), each try in a
    fresh browser context (empty cache), timed here with perf_counter; and in the page, from
    the navigation's start (performance.now() = 0) to the attribute's change.
+
+One script because the three figures share one set of processes and one browser.
 """
 
 from __future__ import annotations

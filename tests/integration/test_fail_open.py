@@ -10,6 +10,9 @@ fault (or, where nothing should happen to the hug, after their own wish to leave
 the next visitor is hugged.
 
 ``HUGGIEBOT_FAULT_RESULTS=path.json`` writes every case's figures (benchmarks/fail_open_bench).
+
+One file because the cases share one simulated robot, started once (it takes most of the
+suite's time budget): splitting them would start it again for each file.
 """
 
 from __future__ import annotations

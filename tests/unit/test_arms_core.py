@@ -1,4 +1,8 @@
-"""The hug controller on kinematic fake arms, a fake clock and scripted torques."""
+"""The hug controller on kinematic fake arms, a fake clock and scripted torques.
+
+Long on purpose: one controller, every phase and its way back to rest, on one fake rig;
+tests/unit/test_safety_rules_are_tested.py names the tests here that guard each arms rule.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""The hug state machine: timestamped events in, commands out."""
+"""The hug state machine: timestamped events in, commands out.
+
+Long on purpose: the tests follow the state diagram from invitation to release and fault, so
+that each transition's test stands beside its neighbours'; the shared stand-ins live in
+tests/helpers (behavior_events, behavior_script), and tests/unit/test_safety_rules_are_tested.py
+names the tests here that guard each behavior rule.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""The behavior shell's pure half: messages ↔ events, the clock, readiness, settings, speech."""
+"""The behavior shell's pure half: messages ↔ events, the clock, readiness, settings, speech.
+
+One file for everything between the bus and the core, section by section in the order the
+shell uses them; each section is short, and they share the message builders of
+tests/helpers/behavior_world.py.
+"""
 
 from __future__ import annotations
 

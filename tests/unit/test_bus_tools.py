@@ -1,4 +1,8 @@
-"""The bus tools' pure parts, without a bus: statistics, formatting, parsing, options."""
+"""The bus tools' pure parts, without a bus: statistics, formatting, parsing, options.
+
+One file for the tools that share the option parser and the printers (common/tools/bus_*),
+so a change to the shared parts is tested against every action at once.
+"""
 
 from __future__ import annotations
 

@@ -4,6 +4,8 @@ Each rule below is disabled the way a careless change would disable it (a check 
 "fine", a timer that never fires, a refusal put back); the tests named beside it are then run
 under that change and must fail. A safety rule that can be switched off without a test
 failing is untested. The same tests pass unchanged in the rest of the suite.
+
+One file, so the list of rules is read in one place; it grows by a few lines per rule.
 """
 
 from __future__ import annotations
