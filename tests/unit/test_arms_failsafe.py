@@ -25,6 +25,17 @@ def test_commands_rule_while_they_come_then_hold_then_open() -> None:
         assert (outward > 0).all() and (np.abs(opening) <= OPEN_DPS).all()
 
 
+def test_the_driver_contract_opens_a_held_person_within_0_3_s_of_silence() -> None:
+    """docs/arms.md's driver contract: no command for 0.3 s and a raised arm opens; the
+    bound is the contract's own number, not the module's constant."""
+    assert OPEN_AFTER_S <= 0.3
+    for arm in (0, 1):
+        _, before = driver_velocity(arm, None, 0.05, CLOSED[arm])
+        assert before != "open"
+        _, mode = driver_velocity(arm, None, 0.31, CLOSED[arm])
+        assert mode == "open"
+
+
 def test_arms_at_rest_or_open_do_not_move() -> None:
     for arm in (0, 1):
         for pose in (poses.REST, poses.HUG_REQUEST):

@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from services.behavior import eq3
 from services.behavior.core import (
     HOLDING,
+    IN_HUG,
     INVITE_TEXT,
     ArmsReport,
     Behavior,
@@ -438,6 +439,19 @@ def test_stale_perception_releases() -> None:
     assert cmds == ()
     state, cmds = step(state, Tick(HUG_T + 1.25))
     assert arm(cmds) == [MoveArms(HUG_T + 1.25, "release", {"reason": "stale:perception"})]
+
+
+@pytest.mark.parametrize("phase", sorted(IN_HUG))
+def test_stale_perception_releases_in_every_phase_of_a_hug(phase: Phase) -> None:
+    """Perception silent for stale_after_s lets go whatever the robot is doing: answering
+    with a gesture of its own or squeezing back, not only hugging."""
+    state = reach(phase, HugRules(stale_after_s=1.0))
+    assert state.last_input_t is not None
+    last = state.last_input_t
+    state, cmds = step(state, Tick(last + 0.9))
+    assert not [c for c in arm(cmds) if c.kind == "release"]
+    state, cmds = step(state, Tick(last + 1.05))
+    assert MoveArms(last + 1.05, "release", {"reason": "stale:perception"}) in arm(cmds)
 
 
 @pytest.mark.parametrize("phase", sorted(HOLDING))
