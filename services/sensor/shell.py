@@ -31,6 +31,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     SPEC.add_options(parser)
 
 
+RATE_REPORT_MAX_HZ = 10_000.0
+"""SensorStatus's bound: lines read in a burst after a stall (a frozen process, a full
+buffer) measure as thousands of Hz; the status says the bound, with rate_high set, instead of
+failing to publish."""
+
+
 class SensorShell:
     """Wires the serial reader, the core and the bus together."""
 
@@ -130,7 +136,7 @@ class SensorShell:
                 t=now,
                 port=self.settings.port,
                 connected=self.connected,
-                rate_hz=st.rate_hz,
+                rate_hz=min(st.rate_hz, RATE_REPORT_MAX_HZ),
                 rate_low=st.rate_low,
                 rate_high=st.rate_high,
                 samples=st.samples,
