@@ -49,6 +49,9 @@ FREE_BOUND_S = 3.0
 """What a test accepts as "freed at once" on a loaded machine (the target, 1.5 s, and the
 measured figures are in docs/arms.md); the failures this suite exists for lasted 9-600 s."""
 FREEZE_S = 2.0
+UPRIGHT_M = 0.02
+"""The torso this close to where the person stands counts as back (its spring settles it in
+about 2 s after a lean-back)."""
 RESULTS: list[Outcome] = []
 
 
@@ -247,7 +250,7 @@ class ArmsOnly:
     def hug(self, n: int) -> None:
         """Invite and embrace; a fault or a release on the way (a busy machine can starve the
         simulated driver) ends open and at rest by itself, and the hug is tried again."""
-        self.lean(0.0)
+        self.upright()
         for attempt in range(3):
             start = time.time()
             wait_until(lambda: self._last_kind() in (None, "at_rest", "invite_reached"), 20)
@@ -259,6 +262,22 @@ class ArmsOnly:
                 time.sleep(0.5)
                 return
         raise AssertionError(f"hug {n} never closed: {self.events.snapshot()[-5:]}")
+
+    def upright(self) -> None:
+        """No lean, and the torso back where the person stands, as the simulator reports it:
+        one lost put of ``lean 0`` would leave the last case's lean-back on the next hug (the
+        arms then close on a torso still pushed away). The lean is re-sent until seen."""
+
+        def standing() -> bool:
+            self.lean(0.0)
+            last = self.truth.snapshot()[-1:]
+            if not last:
+                return False
+            fields = last[0].fields
+            offset = abs(float(fields.get("torso_offset_m") or 0.0))
+            return fields.get("lean_n") == 0.0 and offset < UPRIGHT_M
+
+        wait_until(standing, 15, poll=0.2)
 
     def _last_kind(self) -> str | None:
         events = [e for e in self.events.snapshot() if e.kind not in ("accepted", "refused")]
