@@ -1,6 +1,8 @@
 """``huggiebot synth``: simulated chest data sets and their pictures.
 
-huggiebot synth corpus OUT [--users 32] [--hugs 16] [--seed 0] [--overlap 0.3 ...]
+huggiebot synth corpus OUT [--users 32] [--hugs 16] [--seed 0] [--population NAME]
+                           [--overlap 0.3 ...]
+huggiebot synth populations
 huggiebot synth plot [CORPUS] [--out docs/figures] [--users P08 P13]
 huggiebot synth model [OUT] [--force]
 """
@@ -16,7 +18,7 @@ from typing import Any
 
 from common.config import Source
 from sim.default_model import DEFAULT_MODEL, ensure_model
-from sim.touch.person import Variability
+from sim.touch.person import NoiseTiming, Variability
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -32,14 +34,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     corpus.add_argument("--users", type=int, default=32)
     corpus.add_argument("--hugs", type=int, default=16, help="hugs per user (16 in the paper)")
     corpus.add_argument("--seed", type=int, default=0)
+    corpus.add_argument(
+        "--population",
+        default=None,
+        metavar="NAME",
+        help="start from a named population's knobs (huggiebot synth populations); "
+        "knob options override its values",
+    )
     knobs = corpus.add_argument_group("variability knobs (docs/touch-model.md)")
     for f in dataclasses.fields(Variability):
+        timing = f.name == "noise_timing"
         knobs.add_argument(
             f"--{f.name.replace('_', '-')}",
             dest=f"knob_{f.name}",
-            type=float,
+            type=str if timing else float,
+            choices=[t.value for t in NoiseTiming] if timing else None,
             help=f"default {f.default}",
         )
+    sub.add_parser("populations", help="list the named populations and their knobs")
     cal = sub.add_parser(
         "calibrate",
         help="sweep the difficulty knobs: the paper's pipeline accuracy at each setting",
@@ -102,15 +114,13 @@ def run(args: argparse.Namespace, source: Source) -> int:
         for path in plot_corpus_figures(args.corpus, args.out, users):
             print(path)
         return 0
+    if args.action == "populations":
+        print(populations_text())
+        return 0
     from sim.touch.corpus import write_corpus
 
-    knobs = {
-        f.name: getattr(args, f"knob_{f.name}")
-        for f in dataclasses.fields(Variability)
-        if getattr(args, f"knob_{f.name}") is not None
-    }
     try:
-        variability = dataclasses.replace(Variability(), **knobs)
+        variability = _variability(args)
     except ValueError as exc:
         print(f"huggiebot synth corpus: {exc}", file=sys.stderr)
         return 2
@@ -126,6 +136,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         seed=args.seed,
         variability=variability,
         progress=lambda done, _total: bar.update(done - bar.n),
+        population=args.population,
     )
     bar.close()
     print(
@@ -133,3 +144,29 @@ def run(args: argparse.Namespace, source: Source) -> int:
         f"{time.monotonic() - started:.1f} s → {root / 'manifest.json'}"
     )
     return 0
+
+
+def _variability(args: argparse.Namespace) -> Variability:
+    """The population's knobs (default: Variability()), then the options given."""
+    from sim.touch.populations import population
+
+    base = population(args.population) if args.population is not None else Variability()
+    knobs = {
+        f.name: getattr(args, f"knob_{f.name}")
+        for f in dataclasses.fields(Variability)
+        if getattr(args, f"knob_{f.name}") is not None
+    }
+    return dataclasses.replace(base, **knobs)
+
+
+def populations_text() -> str:
+    """One paragraph per population: name, description, the knobs it changes."""
+    from sim.touch.populations import POPULATIONS
+
+    default = Variability().to_dict()
+    blocks = []
+    for name, (description, variability) in POPULATIONS.items():
+        changed = {k: v for k, v in variability.to_dict().items() if v != default[k]}
+        knobs = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in changed.items())
+        blocks.append(f"{name}: {description}\n    {knobs or '(the defaults)'}")
+    return "\n".join(blocks)

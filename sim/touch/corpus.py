@@ -8,7 +8,8 @@ the paper's author annotated by eye. The on-disk format is in docs/corpus-format
 Everything is deterministic from the seed: person u is drawn from ``default_rng([seed, 1, u])``
 and hug k of person u from ``default_rng([seed, 2, u, k])``, so a corpus with more users or hugs
 starts with the same people and hugs as a smaller one (except which users combine gestures by
-accident: their number is held at the paper's share of the user count).
+accident and which unnamed users take a named style: their numbers are held at their shares of
+the user count).
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from numpy.typing import NDArray
 from sim.touch.annotate import Annotation, annotate
 from sim.touch.labels import INSTRUCTED_ACTIONS, ROBOT_RESPONSES, Action, Label
 from sim.touch.model import simulate_hug
-from sim.touch.person import Person, Style, Variability, sample_person
+from sim.touch.person import SHARES, Person, Style, Variability, sample_person
+from sim.touch.populations import population as named_population
 from sim.touch.script import TimedSegment, instructed_hug_script
 from sim.touch.sensors import SensorSpec
 
@@ -84,6 +86,8 @@ class Corpus:
     sensor: SensorSpec
     users: tuple[UserRecord, ...]
     hugs: tuple[HugRecord, ...]
+    population: str | None = None
+    """Name of the population (sim.touch.populations) the knobs started from, if any."""
 
     def hugs_of(self, user_id: str) -> list[HugRecord]:
         return [h for h in self.hugs if h.user_id == user_id]
@@ -118,18 +122,41 @@ def user_id(index: int) -> str:
     return f"P{index + 1:02d}"
 
 
+def corpus_styles(users: int, seed: int, variability: Variability) -> list[Style]:
+    """Each user's style: floor(share x users) users of each named style, typical the rest.
+
+    The paper's named participant of a style (P08, P13, P16) keeps it whenever the style's
+    share is above 0 and the corpus has that many users, even where the floor is 0; the other
+    places go to unnamed users in the order of ``default_rng([seed, 5]).permutation(users)``.
+    At the default shares this is exactly the paper's three named users up to 33 users.
+    """
+    styles = [Style.TYPICAL] * users
+    wanted = {s: getattr(variability, name) for name, s in SHARES.items()}
+    for number, style in NAMED_USERS.items():
+        if number <= users and wanted[style] > 0:
+            styles[number - 1] = style
+    order = [int(u) for u in np.random.default_rng([seed, 5]).permutation(users)]
+    for style, share in wanted.items():
+        missing = math.floor(share * users + 1e-9) - styles.count(style)
+        free = [u for u in order if styles[u] is Style.TYPICAL]
+        for u in free[: max(missing, 0)]:
+            styles[u] = style
+    return styles
+
+
 def corpus_users(users: int, hugs: int, seed: int, variability: Variability) -> list[UserRecord]:
     """The study's participants with their styles and hug plans."""
     combiners = round(variability.combine * users)
     forced = [p - 1 for p in FORCED_COMBINERS if p <= users][:combiners]
     others = [u for u in np.random.default_rng([seed, 4]).permutation(users) if u not in forced]
     combining = set(forced) | {int(u) for u in others[: combiners - len(forced)]}
+    styles = corpus_styles(users, seed, variability)
     records = []
     for u in range(users):
         person = sample_person(
             np.random.default_rng([seed, 1, u]),
             variability,
-            NAMED_USERS.get(u + 1, Style.TYPICAL),
+            styles[u],
             combines=u in combining,
             person_id=user_id(u),
         )
@@ -177,12 +204,24 @@ def generate_corpus(
     *,
     variability: Variability | None = None,
     sensor: SensorSpec | None = None,
+    population: str | None = None,
 ) -> Corpus:
-    """The whole corpus in memory (about 50 MB for 32 x 16)."""
-    v = variability if variability is not None else Variability()
+    """The whole corpus in memory (about 50 MB for 32 x 16).
+
+    `population` names a set of knobs in sim.touch.populations; `variability`, when given,
+    is used instead of the population's (the name is then only recorded).
+    """
+    v = _knobs(variability, population)
     spec = sensor if sensor is not None else SensorSpec()
     records = corpus_users(users, hugs, seed, v)
-    return Corpus(seed, v, spec, tuple(records), tuple(iter_hugs(records, seed, v, spec)))
+    hugs_ = tuple(iter_hugs(records, seed, v, spec))
+    return Corpus(seed, v, spec, tuple(records), hugs_, population)
+
+
+def _knobs(variability: Variability | None, population: str | None) -> Variability:
+    if variability is not None:
+        return variability
+    return named_population(population) if population is not None else Variability()
 
 
 def _paths(hug: HugRecord) -> dict[str, str]:
@@ -199,7 +238,7 @@ def _csv(header: str, columns: list[list[Any]]) -> str:
     return header + "\n" + "\n".join(rows) + "\n"
 
 
-def _write_hug(root: Path, hug: HugRecord) -> dict[str, Any]:
+def _write_hug(root: Path, hug: HugRecord, room: str) -> dict[str, Any]:
     paths = _paths(hug)
     (root / hug.user_id).mkdir(parents=True, exist_ok=True)
     names = [Label(code).text for code in range(len(Label))]
@@ -223,6 +262,7 @@ def _write_hug(root: Path, hug: HugRecord) -> dict[str, Any]:
         "index": hug.index,
         "instructed_action": hug.instructed.value,
         "robot_response": hug.response,
+        "room": room,
         "n_samples": len(hug.t),
         "duration_s": round(hug.duration_s, 3),
         **paths,
@@ -238,17 +278,22 @@ def write_corpus(
     variability: Variability | None = None,
     progress: ProgressFn | None = None,
     sensor: SensorSpec | None = None,
+    population: str | None = None,
 ) -> Path:
-    """Generate and write a corpus under `out_dir`; returns the directory (manifest.json inside)."""
+    """Generate and write a corpus under `out_dir`; returns the directory (manifest.json inside).
+
+    `population` and `variability` as in `generate_corpus`.
+    """
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
-    v = variability if variability is not None else Variability()
+    v = _knobs(variability, population)
     spec = sensor if sensor is not None else SensorSpec()
     records = corpus_users(users, hugs, seed, v)
+    rooms = {r.user_id: r.person.chamber.room.value for r in records}
     total = sum(len(r.plan) for r in records)
     entries = []
     for done, hug in enumerate(iter_hugs(records, seed, v, spec), start=1):
-        entries.append(_write_hug(root, hug))
+        entries.append(_write_hug(root, hug, rooms[hug.user_id]))
         if progress is not None:
             progress(done, total)
     manifest = {
@@ -265,6 +310,7 @@ def write_corpus(
         "hugs_per_user": hugs,
         "sample_rate_hz": spec.rate_hz,
         "labels": [lab.text for lab in Label],
+        "population": population,
         "variability": v.to_dict(),
         "sensor": asdict(spec),
         "participants": [
@@ -272,6 +318,7 @@ def write_corpus(
                 "user_id": r.user_id,
                 "style": r.person.style.value,
                 "combines": r.person.combine_prob > 0,
+                "room": r.person.chamber.room.value,
                 "plan": [[a.value, resp] for a, resp in r.plan],
                 "person": r.person.to_dict(),
             }
@@ -346,4 +393,5 @@ def read_corpus(path: Path | str) -> Corpus:
         sensor=SensorSpec(**manifest["sensor"]),
         users=users,
         hugs=hugs,
+        population=manifest.get("population"),
     )

@@ -91,7 +91,8 @@ def simulate_hug(
     c = gestures.Canvas.empty(n, 1.0 / spec.rate_hz)
     contact_pa = person.contact_pa * lognormal(rng, 0.1)
 
-    hands_on = gestures.hands(c, _contact_switches(timeline), person, rng)
+    switches = _contact_switches(timeline)
+    hands_on = gestures.hands(c, switches, person, rng)
     c.pressure += hands_on * (contact_pa + gestures.body(c, person, hands_on, rng))
     who = gestures.Toucher(person, contact_pa, rng)
     for start, end, _ in _runs(timeline, lambda a: a.rubs):
@@ -109,7 +110,8 @@ def simulate_hug(
         gestures.robot(c, who, move, hands_on)
 
     c.pressure += TREMOR * np.abs(c.pressure) * colored_noise(rng, n, c.dt, 9.0)
-    c.sound_power += room_sound_rms(rng, c.t, person.chamber) ** 2
+    landing = next((at for at, on in switches if on), None)
+    c.sound_power += room_sound_rms(rng, c.t, person.chamber, landing) ** 2
     chamber = person.chamber
     rest = chamber.ambient_pa + chamber.inflation_pa - chamber.leak_pa_per_s * c.t
     rest = rest + barometric_wander(rng, c.t)

@@ -36,6 +36,17 @@ class Room(StrEnum):
     CONSTRUCTION = "construction"
 
 
+class NoiseTiming(StrEnum):
+    """Where construction bursts fall in a noisy session, relative to the hands landing."""
+
+    ANY = "any"
+    """Bursts at random, wherever they fall."""
+    BASELINE = "baseline"
+    """One burst always covers the perception's baseline window, random ones follow."""
+    GESTURES = "gestures"
+    """Bursts only after the baseline window, over the gestures."""
+
+
 @dataclass(frozen=True)
 class Chamber:
     """The back chamber and the room for one session (the chamber was re-inflated per person)."""
@@ -51,6 +62,8 @@ class Chamber:
     room: Room
     room_noise_rms: float
     """Room sound reaching the microphone, RMS counts at unit gain."""
+    noise_timing: NoiseTiming = NoiseTiming.ANY
+    """Where the construction bursts fall (only matters in a construction room)."""
 
 
 @dataclass(frozen=True)
@@ -112,6 +125,7 @@ class Person:
         values = {f.name: data[f.name] for f in fields(cls)}
         chamber = dict(values["chamber"])
         chamber["room"] = Room(chamber["room"])
+        chamber["noise_timing"] = NoiseTiming(chamber.get("noise_timing", NoiseTiming.ANY))
         values["chamber"] = Chamber(**chamber)
         values["style"] = Style(values["style"])
         return cls(**values)
@@ -125,10 +139,22 @@ class Variability:
     size, 1 shrinks every distinguishing feature toward its nearest neighbour (pat sound toward
     rub friction, squeeze pressure toward resting contact) and widens the spread between
     people, so class distributions overlap smoothly more as it grows.
+
+    `force`, the three style shares and `noise_timing` ask for hard people: a weaker
+    population, more light pressers or re-appliers, construction noise inside the baseline.
     """
 
     strength: float = 0.45
     """Log-spread of force between people (0.45: the 10-90 % range is about 0.55x-1.8x)."""
+    force: float = 1.0
+    """Multiplier on the population's median force (0.5: every typical person half as strong).
+    The named styles keep their own levels (P13 about 0.3, P8 about 1.6)."""
+    light_share: float = 0.06
+    """Fraction of people who are light pressers (P13)."""
+    reapply_share: float = 0.04
+    """Fraction of people who squeeze by releasing and re-applying (P16)."""
+    strong_patter_share: float = 0.06
+    """Fraction of strong continuous patters (P8); typical people are the rest."""
     tempo: float = 0.22
     """Log-spread of stroke and pat rates between people."""
     irregularity: float = 0.35
@@ -139,6 +165,8 @@ class Variability:
     """Multiplier on room noise reaching the microphone."""
     construction: float = 0.0
     """Fraction of sessions recorded with construction noise nearby."""
+    noise_timing: NoiseTiming = NoiseTiming.ANY
+    """Where the construction bursts fall in a noisy session (`NoiseTiming`)."""
     combine: float = 7 / 32
     """Fraction of people who combine gestures by accident (7 of 32 in the paper)."""
     artifacts: float = 1.0
@@ -155,16 +183,43 @@ class Variability:
     def __post_init__(self) -> None:
         if not 0.0 <= self.overlap <= 1.0:
             raise ValueError("overlap is in [0, 1]")
-        for name in ("combine", "construction", "label_noise", "irregularity"):
+        for name in ("combine", "construction", "label_noise", "irregularity", *SHARES):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} is a fraction in [0, 1]")
+        if sum(getattr(self, name) for name in SHARES) > 1.0 + 1e-9:
+            raise ValueError(f"{' + '.join(SHARES)} is at most 1 (typical people are the rest)")
+        if not self.force > 0.0:
+            raise ValueError("force is a positive multiplier")
+        timings = [t.value for t in NoiseTiming]
+        if self.noise_timing not in timings:
+            raise ValueError(f"noise_timing is one of {', '.join(timings)}")
+        object.__setattr__(self, "noise_timing", NoiseTiming(self.noise_timing))
 
-    def to_dict(self) -> dict[str, float]:
-        return asdict(self)
+    def style_weights(self) -> dict[Style, float]:
+        """Share of each style in the population, typical people taking what is left."""
+        named = {style: getattr(self, name) for name, style in SHARES.items()}
+        return {Style.TYPICAL: 1.0 - sum(named.values()), **named}
+
+    def to_dict(self) -> dict[str, float | str]:
+        return {**asdict(self), "noise_timing": self.noise_timing.value}
 
     @classmethod
-    def from_dict(cls, data: dict[str, float]) -> Variability:
-        return cls(**{f.name: float(data[f.name]) for f in fields(cls)})
+    def from_dict(cls, data: dict[str, Any]) -> Variability:
+        """Read back `to_dict`; knobs missing from older manifests take their defaults."""
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name in data:
+                value = data[f.name]
+                values[f.name] = NoiseTiming(value) if f.name == "noise_timing" else float(value)
+        return cls(**values)
+
+
+SHARES: dict[str, Style] = {
+    "light_share": Style.LIGHT_PRESSER,
+    "reapply_share": Style.REAPPLY_SQUEEZER,
+    "strong_patter_share": Style.STRONG_PATTER,
+}
+"""The `Variability` knob that sets the share of each named style."""
 
 
 # Nominal sizes for strength 1 at overlap 0; each one's reason is tabled in docs/touch-model.md.
@@ -177,12 +232,8 @@ NOMINAL_FRICTION_RMS = 7.0
 NOMINAL_PAT_P2P = 600.0
 RUSTLE_TO_FRICTION = 1.3
 NOMINAL_INFLATION_PA = 1000.0
-STYLE_WEIGHTS: dict[Style, float] = {
-    Style.TYPICAL: 0.84,
-    Style.LIGHT_PRESSER: 0.06,
-    Style.REAPPLY_SQUEEZER: 0.04,
-    Style.STRONG_PATTER: 0.06,
-}
+STYLE_WEIGHTS: dict[Style, float] = Variability().style_weights()
+"""The default population: 84 % typical, 6 % light pressers, 4 % re-appliers, 6 % patters."""
 
 
 def sample_chamber(rng: np.random.Generator, variability: Variability) -> Chamber:
@@ -197,6 +248,7 @@ def sample_chamber(rng: np.random.Generator, variability: Variability) -> Chambe
         mic_gain=lognormal(rng, 0.1),
         room=Room.CONSTRUCTION if construction else Room.QUIET,
         room_noise_rms=0.8 * variability.noise * lognormal(rng, 0.25),
+        noise_timing=variability.noise_timing,
     )
 
 
@@ -213,13 +265,14 @@ def sample_person(
     o = v.overlap
     spread = 1.0 + o
     if style is None:
-        styles = list(STYLE_WEIGHTS)
-        weights = np.array([STYLE_WEIGHTS[s] for s in styles])
+        shares = v.style_weights()
+        styles = list(shares)
+        weights = np.array([max(shares[s], 0.0) for s in styles])
         style = styles[int(rng.choice(len(styles), p=weights / weights.sum()))]
     if combines is None:
         combines = bool(rng.random() < v.combine)
 
-    strength = lognormal(rng, v.strength * spread)
+    strength = v.force * lognormal(rng, v.strength * spread)
     tempo = lognormal(rng, v.tempo * spread)
     mean_irr = v.irregularity
     irregularity = float(rng.beta(1.0 + 8.0 * mean_irr, 1.0 + 8.0 * (1.0 - mean_irr)))

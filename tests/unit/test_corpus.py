@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import time
@@ -11,12 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from common.cli import main
 from sim.touch import (
     INSTRUCTED_ACTIONS,
     LABEL_NAMES,
     ROBOT_RESPONSES,
     Action,
     Corpus,
+    HugRecord,
     Style,
     Variability,
     balanced_latin_square,
@@ -26,8 +29,11 @@ from sim.touch import (
     write_corpus,
 )
 from sim.touch.annotate import HUG
-from sim.touch.corpus import corpus_users
+from sim.touch.corpus import corpus_styles, corpus_users
 from sim.touch.labels import ACTIVE_LABELS
+from sim.touch.person import NoiseTiming
+from sim.touch.populations import POPULATIONS, population
+from sim.touch.stats import BASELINE_SAMPLES
 
 
 def _same_corpus(a: Corpus, b: Corpus) -> None:
@@ -175,3 +181,164 @@ def test_full_corpus_is_written_within_the_budget(tmp_path: Path) -> None:
     manifest = json.loads((root / "manifest.json").read_text())
     assert len(manifest["hugs"]) == 512
     assert elapsed < 30.0
+
+
+def _corpus_digest(corpus: Corpus) -> str:
+    """Hash of the people (without the later noise-timing field), arrays, marks and truth."""
+    h = hashlib.sha256()
+    for user in corpus.users:
+        values = user.person.to_dict()
+        values["chamber"].pop("noise_timing")
+        h.update(json.dumps(values, sort_keys=True).encode())
+    for hug in corpus.hugs:
+        for name in ("t", "pressure_pa", "mic", "label", "contact"):
+            h.update(np.ascontiguousarray(getattr(hug, name)).tobytes())
+        h.update(repr((hug.annotations, hug.truth)).encode())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize(
+    ("users", "hugs", "seed", "variability", "digest"),
+    [
+        (
+            4,
+            4,
+            3,
+            Variability(),
+            "492abb9f608582727c81991919e76f3988500ae55d41e90ed8f04d3b8437d401",
+        ),
+        (
+            16,
+            1,
+            5,
+            Variability(),
+            "d5602c46a5761405984e4e408efd7c18ccda0333317f7113d912cccbe7f3d5a9",
+        ),
+        (
+            2,
+            3,
+            7,
+            Variability(construction=1.0),
+            "b54147125b40f687e708687542f1dfc6556bbb6a8ae9ef68740d5e162f5c7dab",
+        ),
+    ],
+)
+def test_default_knobs_give_the_same_corpus_as_before(
+    users: int, hugs: int, seed: int, variability: Variability, digest: str
+) -> None:
+    """Hashes taken before the force, share and noise-timing knobs and the populations."""
+    corpus = generate_corpus(users=users, hugs=hugs, seed=seed, variability=variability)
+    assert _corpus_digest(corpus) == digest
+
+
+def test_style_shares_set_the_corpus_styles() -> None:
+    default = corpus_styles(32, 0, Variability())
+    assert [i + 1 for i, s in enumerate(default) if s is not Style.TYPICAL] == [8, 13, 16]
+    assert corpus_styles(4, 0, Variability()) == [Style.TYPICAL] * 4
+    light = corpus_styles(16, 0, population("light"))
+    assert Counter(light) == {Style.LIGHT_PRESSER: 4, Style.REAPPLY_SQUEEZER: 1, Style.TYPICAL: 11}
+    assert light[12] is Style.LIGHT_PRESSER and light[7] is Style.TYPICAL  # P08 has no style
+    assert set(corpus_styles(20, 1, population("reapply"))) == {Style.REAPPLY_SQUEEZER}
+    only_light = Variability(light_share=1.0, reapply_share=0.0, strong_patter_share=0.0)
+    assert set(corpus_styles(17, 2, only_light)) == {Style.LIGHT_PRESSER}
+    mixed = Counter(corpus_styles(10, 3, population("all")))
+    assert mixed == {
+        Style.LIGHT_PRESSER: 2,
+        Style.REAPPLY_SQUEEZER: 2,
+        Style.STRONG_PATTER: 1,
+        Style.TYPICAL: 5,
+    }
+
+
+def _baseline_mic(hug: HugRecord) -> float:
+    first = int(np.flatnonzero(hug.contact)[0])
+    return float(np.median(hug.mic[first : first + BASELINE_SAMPLES]))
+
+
+@pytest.mark.parametrize("name", list(POPULATIONS))
+def test_every_population_generates(name: str) -> None:
+    corpus = generate_corpus(users=4, hugs=4, seed=6, population=name)
+    assert corpus.population == name
+    assert corpus.variability == population(name)
+    assert len(corpus.hugs) == 16
+    knobs = population(name)
+    rooms = {u.user_id: u.person.chamber.room.value for u in corpus.users}
+    noisy = [h for h in corpus.hugs if rooms[h.user_id] == "construction"]
+    if knobs.construction in (0.0, 1.0):
+        assert len(noisy) == 16 * knobs.construction
+    # a quiet baseline hold reads 8-18 counts here, construction 34-92
+    for hug in corpus.hugs:
+        if hug in noisy and knobs.noise_timing is NoiseTiming.ANY:
+            continue  # random bursts: the baseline may or may not be loud
+        loud = hug in noisy and knobs.noise_timing is not NoiseTiming.GESTURES
+        assert (_baseline_mic(hug) > 28) == loud, hug.hug_id
+
+
+def test_light_population_presses_less_than_the_default() -> None:
+    def held(corpus: Corpus) -> float:
+        levels = []
+        for hug in corpus.hugs:
+            first = int(np.flatnonzero(hug.contact)[0])
+            rest = np.median(hug.pressure_pa[:first])
+            levels.append(np.median(hug.pressure_pa[first + 27 : first + BASELINE_SAMPLES]) - rest)
+        return float(np.median(levels))
+
+    default = held(generate_corpus(users=16, hugs=1, seed=8))
+    light = held(generate_corpus(users=16, hugs=1, seed=8, population="light"))
+    assert light < 0.5 * default
+
+
+def test_manifest_records_population_styles_and_rooms(tmp_path: Path) -> None:
+    root = write_corpus(tmp_path, users=2, hugs=2, seed=3, population="all")
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["population"] == "all"
+    assert manifest["variability"] == population("all").to_dict()
+    assert manifest["variability"]["noise_timing"] == "baseline"
+    corpus = read_corpus(root)
+    assert corpus.population == "all"
+    assert corpus.variability == population("all")
+    rooms = {p["user_id"]: p["room"] for p in manifest["participants"]}
+    assert {p["style"] for p in manifest["participants"]} <= {s.value for s in Style}
+    for hug in manifest["hugs"]:
+        assert hug["room"] == rooms[hug["user_id"]]
+        assert hug["room"] == corpus.user(hug["user_id"]).person.chamber.room.value
+    plain = write_corpus(tmp_path / "plain", users=1, hugs=1, seed=3)
+    assert json.loads((plain / "manifest.json").read_text())["population"] is None
+
+
+def test_a_manifest_without_the_new_knobs_still_reads(tmp_path: Path) -> None:
+    root = write_corpus(tmp_path, users=1, hugs=1, seed=2)
+    path = root / "manifest.json"
+    manifest = json.loads(path.read_text())
+    for knob in ("force", "light_share", "reapply_share", "strong_patter_share", "noise_timing"):
+        del manifest["variability"][knob]
+    del manifest["participants"][0]["person"]["chamber"]["noise_timing"]
+    del manifest["population"]
+    path.write_text(json.dumps(manifest))
+    corpus = read_corpus(root)
+    assert corpus.variability == Variability()
+    assert corpus.population is None
+
+
+def test_synth_cli_takes_a_population_and_refuses_unknown_names(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "noisy"
+    argv = ["synth", "corpus", str(out), "--users", "2", "--hugs", "1", "--population", "noisy"]
+    assert main([*argv, "--noise-timing", "gestures", "--force", "0.8"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["population"] == "noisy"
+    assert manifest["variability"]["construction"] == 1.0  # the population's
+    assert manifest["variability"]["noise_timing"] == "gestures"  # the options override it
+    assert manifest["variability"]["force"] == 0.8
+    assert {h["room"] for h in manifest["hugs"]} == {"construction"}
+    capsys.readouterr()
+    assert main(["synth", "corpus", str(tmp_path / "x"), "--population", "loud"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown population 'loud'" in err
+    assert all(name in err for name in POPULATIONS)
+    assert not (tmp_path / "x").exists()
+    assert main(["synth", "populations"]) == 0
+    listing = capsys.readouterr().out
+    assert all(f"{name}: {POPULATIONS[name][0]}" in listing for name in POPULATIONS)
+    assert "--noise-timing baseline" in listing

@@ -6,7 +6,10 @@ first 150 samples after hug start, subtracted from each contiguous run of one tr
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
+from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -15,6 +18,7 @@ import pytest
 from sim.touch import (
     INSTRUCTED_ACTIONS,
     Action,
+    Chamber,
     HugScript,
     HugTrace,
     Label,
@@ -29,6 +33,8 @@ from sim.touch import (
     sample_person,
     simulate_hug,
 )
+from sim.touch.ambient import room_sound_rms
+from sim.touch.person import NoiseTiming, Room
 from sim.touch.stats import BASELINE_SAMPLES, RunStats, mean_by_label, run_stats, spread_table
 
 USERS = 40
@@ -299,3 +305,124 @@ def test_endless_session_alternates_idle_and_hugs_on_one_clock() -> None:
     assert switches >= 2
     idle = np.array([s.pressure_pa for s in samples])[~contact]
     assert np.ptp(idle) < 200
+
+
+def _people_digest(people: list[Person]) -> str:
+    """Hash of the people as they were before the noise-timing field joined the chamber."""
+    h = hashlib.sha256()
+    for person in people:
+        values = person.to_dict()
+        values["chamber"].pop("noise_timing")
+        h.update(json.dumps(values, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def test_default_knobs_draw_the_same_people_and_session_as_before() -> None:
+    """Hashes taken before the force, share and noise-timing knobs existed."""
+    people = [sample_person(np.random.default_rng(s)) for s in range(300)]
+    assert _people_digest(people) == (
+        "f4b81ae660c972a6bdaedfb3b1c43f3c5dd34057b08ca1997f35aeccc9b45b90"
+    )
+    h = hashlib.sha256()
+    stream = endless_session(
+        np.random.default_rng(4), Variability(construction=0.5), idle_s=(2.0, 3.0)
+    )
+    for sample in itertools.islice(stream, 45 * 120):
+        h.update(repr(sample).encode())
+    assert h.hexdigest() == "ead8b3ee29582328e5d974990743a7723a8657ea36378ce342871315936e5201"
+
+
+def _held_above_rest(trace: HugTrace) -> float:
+    """Median pressure of the baseline hold above the untouched chamber."""
+    first = int(np.flatnonzero(trace.contact)[0])
+    rest = np.median(trace.pressure_pa[:first])
+    return float(np.median(trace.pressure_pa[first + 27 : first + BASELINE_SAMPLES]) - rest)
+
+
+def test_force_scales_the_populations_contact_pressure() -> None:
+    held: dict[float, list[float]] = {1.0: [], 0.5: []}
+    for force, u in itertools.product(held, range(24)):
+        person = sample_person(np.random.default_rng([31, u]), Variability(force=force))
+        rng = np.random.default_rng([32, u])
+        trace = simulate_hug(person, instructed_hug_script(person, Action.HOLD, rng), rng)
+        held[force].append(_held_above_rest(trace))
+    assert 0.4 < np.median(held[0.5]) / np.median(held[1.0]) < 0.6
+    for style in (Style.TYPICAL, Style.REAPPLY_SQUEEZER):
+        weak, full = (
+            sample_person(np.random.default_rng(33), Variability(force=f), style)
+            for f in (0.5, 1.0)
+        )
+        assert weak.strength == pytest.approx(0.5 * full.strength)
+        assert weak.contact_pa == pytest.approx(0.5 * full.contact_pa)
+        assert weak.rub_friction_rms < full.rub_friction_rms
+        assert weak.pat_impact_p2p < full.pat_impact_p2p
+    light = sample_person(np.random.default_rng(33), Variability(force=0.5), Style.LIGHT_PRESSER)
+    assert light.strength < 0.45  # P13's own level, whatever the population's force
+    with pytest.raises(ValueError, match="force"):
+        Variability(force=0.0)
+
+
+def test_style_shares_set_the_styles_drawn() -> None:
+    v = Variability(light_share=0.3, reapply_share=0.2, strong_patter_share=0.1)
+    drawn = Counter(sample_person(np.random.default_rng([41, s]), v).style for s in range(600))
+    expected = {
+        Style.TYPICAL: 0.4,
+        Style.LIGHT_PRESSER: 0.3,
+        Style.REAPPLY_SQUEEZER: 0.2,
+        Style.STRONG_PATTER: 0.1,
+    }
+    for style, share in expected.items():
+        assert abs(drawn[style] / 600 - share) < 0.06, style  # about 3 binomial SDs
+    none = Variability(light_share=0.0, reapply_share=0.0, strong_patter_share=0.0)
+    assert {sample_person(np.random.default_rng(s), none).style for s in range(100)} == {
+        Style.TYPICAL
+    }
+    with pytest.raises(ValueError, match="at most 1"):
+        Variability(light_share=0.6, reapply_share=0.5)
+    with pytest.raises(ValueError, match="light_share"):
+        Variability(light_share=-0.1)
+
+
+def _noisy_room(timing: NoiseTiming, seed: int) -> Chamber:
+    person = sample_person(np.random.default_rng(seed), Variability(construction=1.0))
+    return replace(person.chamber, noise_timing=timing)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_noise_timing_places_the_bursts_around_the_baseline(seed: int) -> None:
+    t = np.arange(0, 30.0, 1 / 45)
+    landing = float(np.random.default_rng(seed).uniform(0.5, 2.0))
+    window = (t >= landing) & (t < landing + BASELINE_SAMPLES / 45)
+    later = (t >= landing + 5.0) & (t < landing + 14.0)
+    levels = {}
+    for timing in NoiseTiming:
+        chamber = _noisy_room(timing, seed)
+        rms = room_sound_rms(np.random.default_rng(seed), t, chamber, landing)
+        quiet = 3 * chamber.room_noise_rms
+        levels[timing] = (np.mean(rms[window] > quiet), np.mean(rms[later] > quiet))
+    assert levels[NoiseTiming.BASELINE][0] == 1.0  # the whole baseline window
+    assert levels[NoiseTiming.GESTURES][0] == 0.0  # none of it
+    assert levels[NoiseTiming.BASELINE][1] > 0.1
+    assert levels[NoiseTiming.GESTURES][1] > 0.1
+
+
+def test_construction_is_heard_not_felt() -> None:
+    person = sample_person(np.random.default_rng(51), Variability(), Style.TYPICAL)
+    script = instructed_hug_script(person, Action.RUB, np.random.default_rng(52))
+    quiet = simulate_hug(person, script, np.random.default_rng(53))
+    loud = simulate_hug(
+        replace(
+            person,
+            chamber=replace(
+                person.chamber, room=Room.CONSTRUCTION, noise_timing=NoiseTiming.BASELINE
+            ),
+        ),
+        script,
+        np.random.default_rng(53),
+    )
+    start = int(np.flatnonzero(quiet.contact)[0])
+    baseline = slice(start, start + BASELINE_SAMPLES)
+    assert np.median(loud.mic[baseline]) > np.median(quiet.mic[baseline]) + 20
+    assert (
+        np.median(np.abs(loud.pressure_pa - quiet.pressure_pa)) < 3 * SensorSpec().pressure_noise_pa
+    )
