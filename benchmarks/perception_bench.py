@@ -2,8 +2,9 @@
 
     uv run --all-extras python -m benchmarks.perception_bench [--quick] [--skip-grid]
 
-1. features + ONNX inference for one window, p50/p99, next to scikit-learn's ``predict`` on the
-   same forest (the ratio), measured in the same run;
+1. one window's features + inference, p50/p99: the one-call path (the feature graph and the
+   forest in one onnxruntime call) next to the two-step path (numpy features, then the ONNX
+   forest), and scikit-learn's ``predict`` on a forest of the same size, in the same run;
 2. the 27-configuration grid (both protocols) on a 32-user corpus, wall time on this machine;
 3. one perception process serving many robots: synthetic 45 Hz chest streams of N robots
    published on the bus from another process; the figure is the fleet size at which the
@@ -16,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -23,42 +25,57 @@ import numpy as np
 from benchmarks._common import begin, bench_parser, pct
 
 
+def _per_window(windows: np.ndarray, call: Callable[[np.ndarray], object]) -> list[float]:
+    """Seconds per call of ``call`` on each window alone, after a short warm-up."""
+    for w in windows[:50]:
+        call(w[None])
+    times = []
+    for w in windows:
+        start = time.perf_counter()
+        call(w[None])
+        times.append(time.perf_counter() - start)
+    return times
+
+
 def window_latency(model_path: Path, n: int) -> None:
+    """One window: the one-call path (features and forest in one onnxruntime call) next to the
+    two-step path (numpy features, then the forest alone in onnxruntime), interleaved in
+    rounds so that both see the same machine load; then scikit-learn's ``predict``."""
     from sklearn.ensemble import RandomForestClassifier
 
     from services.perception.classify import load_classifier
     from services.perception.features import extract
 
     clf = load_classifier(str(model_path))
+    width = clf.window
     rng = np.random.default_rng(0)
-    windows = rng.normal(size=(n, 50, 2)) * [30.0, 20.0]
-    times = []
-    for w in windows:
-        start = time.perf_counter()
-        clf.classify(w[None])
-        times.append(time.perf_counter() - start)
+    windows = rng.normal(size=(n, width, 2)) * [30.0, 20.0]
+
+    def two_step(w: np.ndarray) -> object:
+        return clf.model.predict_proba(extract(w))
+
+    one, two, feats = [], [], []
+    for part in np.array_split(windows, 10):
+        one += _per_window(part, clf.classify)
+        two += _per_window(part, two_step)
+        feats += _per_window(part, extract)
     X = extract(windows[:2000])
     y = np.array(["hold", "pat", "rub", "squeeze"])[rng.integers(0, 4, len(X))]
     forest = RandomForestClassifier(100, min_samples_leaf=2, random_state=0, n_jobs=1).fit(X, y)
-    sk = []
-    for row in X[:200]:
-        start = time.perf_counter()
-        forest.predict(row[None])
-        sk.append(time.perf_counter() - start)
-    ours = []
-    for w in windows[:2000]:
-        start = time.perf_counter()
-        extract(w[None])
-        ours.append(time.perf_counter() - start)
+    sk = _per_window(X[:200], forest.predict)
     print(
-        f"one window, features + ONNX inference: p50 {pct(times, 50) * 1e3:.3f} ms, "
-        f"p99 {pct(times, 99) * 1e3:.3f} ms (target p99 <= 0.2 ms)"
+        f"one window (W={width}), one call (features + forest in ONNX): "
+        f"p50 {pct(one, 50) * 1e3:.3f} ms, p99 {pct(one, 99) * 1e3:.3f} ms (target p99 <= 0.2 ms)"
     )
-    print(f"  of which features alone: p50 {pct(ours, 50) * 1e3:.3f} ms")
+    print(
+        f"one window, two steps (numpy features, then the ONNX forest): "
+        f"p50 {pct(two, 50) * 1e3:.3f} ms, p99 {pct(two, 99) * 1e3:.3f} ms; numpy features "
+        f"alone p50 {pct(feats, 50) * 1e3:.3f} ms"
+    )
     print(
         f"scikit-learn predict, one row, 100-tree forest: p50 {pct(sk, 50) * 1e3:.2f} ms, "
-        f"p99 {pct(sk, 99) * 1e3:.2f} ms → ONNX path is {pct(sk, 50) / pct(times, 50):.0f}x "
-        "faster at p50"
+        f"p99 {pct(sk, 99) * 1e3:.2f} ms → the one-call path is "
+        f"{pct(sk, 50) / pct(one, 50):.0f}x faster at p50"
     )
 
 

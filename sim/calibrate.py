@@ -4,9 +4,13 @@ Three knobs set how hard the corpus is: ``overlap`` (how much the gestures' sign
 between classes and people), and the annotator's ``label_noise`` and ``annotation_jitter_s``.
 This sweep generates the 32 x 16 corpus at several settings and runs the paper's pipeline on
 each (random 70/20/10 split of segments, random forest, W = 50, O = 37, T = 0.75), next to the
-user-independent split. Choosing the setting whose paper-protocol test
-accuracy is nearest the paper's 88 % calibrates a simulator to one published figure: it says
-nothing about how real people touch.
+user-independent split (70/20/10 of the users).
+
+The setting is chosen on validation data only: the one whose paper-protocol accuracy on the
+validation part (the 20 % of the random split the grid is chosen on) is nearest the paper's
+88 %. The test parts are never looked at to choose; their figures are printed beside, for
+reading, so the chosen point's test accuracy is a figure the choice did not tune. This
+calibrates a simulator to one published figure: it says nothing about how real people touch.
 """
 
 from __future__ import annotations
@@ -49,7 +53,9 @@ class Knobs:
 @dataclass(frozen=True)
 class CalibrationPoint:
     knobs: Knobs
-    paper_accuracy: float
+    paper_val_accuracy: float  # what the choice is made on
+    user_val_accuracy: float  # validation users of the user split
+    paper_accuracy: float  # test parts: printed, never used to choose
     user_accuracy: float
 
 
@@ -68,12 +74,21 @@ def sweep(
         config = [Config(*PAPER_CHOICE)]
         paper = run_protocol("paper", cache, config, choose_paper, trees, seed)
         by_user = run_protocol("users", cache, config, choose_paper, trees, seed)
-        out.append(CalibrationPoint(knobs, paper.test_accuracy, by_user.test_accuracy))
+        out.append(
+            CalibrationPoint(
+                knobs,
+                paper.rows[0].val_accuracy,
+                by_user.rows[0].val_accuracy,
+                paper.test_accuracy,
+                by_user.test_accuracy,
+            )
+        )
     return out
 
 
 def nearest(points: Sequence[CalibrationPoint], target: float = 0.88) -> CalibrationPoint:
-    return min(points, key=lambda p: abs(p.paper_accuracy - target))
+    """The point whose paper-protocol validation accuracy is nearest ``target``."""
+    return min(points, key=lambda p: abs(p.paper_val_accuracy - target))
 
 
 def _knobs(k: Knobs) -> str:
@@ -82,11 +97,14 @@ def _knobs(k: Knobs) -> str:
 
 def table(points: Sequence[CalibrationPoint]) -> str:
     rows = [
-        "| overlap | label_noise | jitter (s) | paper protocol | user-independent |",
-        "|---|---|---|---|---|",
+        "| overlap | label_noise | jitter (s) | paper protocol, validation (chosen on) | "
+        "by user, validation | paper protocol, test | by user, test |",
+        "|---|---|---|---|---|---|---|",
     ]
     rows += [
-        f"| {_knobs(p.knobs)} | {p.paper_accuracy:.1%} | {p.user_accuracy:.1%} |" for p in points
+        f"| {_knobs(p.knobs)} | {p.paper_val_accuracy:.1%} | {p.user_val_accuracy:.1%} | "
+        f"{p.paper_accuracy:.1%} | {p.user_accuracy:.1%} |"
+        for p in points
     ]
     return "\n".join(rows)
 
@@ -96,8 +114,10 @@ def run_sweep(points: Sequence[Knobs], seed: int) -> int:
     print(table(results))
     best = nearest(results)
     print(
-        f"nearest the paper's 88 %: overlap | label_noise | jitter = {_knobs(best.knobs)} "
-        f"({best.paper_accuracy:.1%} paper protocol, {best.user_accuracy:.1%} by user)"
+        f"nearest the paper's 88 % on validation: overlap | label_noise | jitter = "
+        f"{_knobs(best.knobs)} ({best.paper_val_accuracy:.1%} paper protocol, validation); "
+        f"its test parts, not used to choose: {best.paper_accuracy:.1%} paper protocol, "
+        f"{best.user_accuracy:.1%} by user"
     )
     return 0
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -37,7 +38,7 @@ from common.config import ConfigError, Source
 from common.runtime import Service, ServiceSettings
 from sim import dashboard, robot_processes
 from sim.chestboard import Address
-from sim.default_model import ensure_model
+from sim.default_model import ensure_model, model_problem
 from sim.supervisor import Supervisor
 from sim.world import Pace, Story
 from sim.world_shell import WorldShell
@@ -130,7 +131,9 @@ def run(args: argparse.Namespace, source: Source) -> int:
     listen = args.board_listen or (WORLD_ONLY_LISTEN if args.world_only else None)
     if args.world_only:
         return _run_world_only(args, settings, listen)
-    ensure_model(args.model)
+    if not ensure_model(args.model) and (problem := model_problem(args.model)):
+        print(f"huggiebot sim: the gesture model cannot be used: {problem}", file=sys.stderr)
+        return 2
     workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
     if args.secure:
         settings = robot_processes.secure(settings, workdir / "certs")

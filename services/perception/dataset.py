@@ -10,15 +10,15 @@ squeeze row, and the live classifier speaks only hold, rub, pat and squeeze.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from services.perception.features import extract
+from services.perception.pipeline import PAPER, Pipeline
 from services.perception.recordings import Interval, Recording
-from services.perception.stream import ChestStream, Contact, StreamSettings
+from services.perception.stream import ChestStream, Contact, StreamSettings, Window
 
 CLASSES = ("hold", "pat", "rub", "squeeze")  # scikit-learn's sorted order
 GESTURE_OF = {
@@ -62,38 +62,93 @@ def find_hug(rec: Recording, settings: StreamSettings | None = None) -> HugSpan 
 
 @dataclass(frozen=True)
 class Segments:
-    windows: NDArray[np.float64]  # (n, W, 2), baseline-subtracted
+    windows: NDArray[np.float64]  # (n, W, 2), against the stream's references
     t0: NDArray[np.float64]  # segment start and end times
     t1: NDArray[np.float64]
     hug: NDArray[np.int32]  # index of the recording each segment came from
+    context: NDArray[np.float64]  # (n, K) the pipeline's context features, K may be 0
+
+
+def stream_windows(rec: Recording, settings: StreamSettings) -> list[Window]:
+    """Every window the live stream hands the classifier for this recording, in order."""
+    stream = ChestStream(settings)
+    out: list[Window] = []
+    for i in range(len(rec.t)):
+        for o in stream.feed(i, float(rec.t[i]), float(rec.pressure_pa[i]), float(rec.mic[i])):
+            if isinstance(o, Window):
+                out.append(o)
+    return out
+
+
+def pipeline_segments(
+    recs: list[Recording], pipeline: Pipeline, skip: list[bool] | None = None
+) -> Segments:
+    """The windows the live stream of ``pipeline`` makes, a window every W - O samples, so
+    training sees exactly what the service will (its references, its grid, its context)."""
+    settings = pipeline.training_stream()
+    span = (pipeline.window - 1) / pipeline.stream().rate_hz
+    parts, t1s, hugs, contexts = [], [], [], []
+    for index, rec in enumerate(recs):
+        if skip is not None and skip[index]:
+            continue
+        windows = stream_windows(rec, settings)
+        if not windows:
+            continue
+        parts.append(np.stack([w.samples for w in windows]))
+        t1s.append(np.array([w.t for w in windows]))
+        contexts.append(np.array([w.context for w in windows], dtype=np.float64))
+        hugs.append(np.full(len(windows), index, dtype=np.int32))
+    if not parts:
+        raise ValueError(
+            f"no hug in these recordings is longer than the baseline and a window of "
+            f"{pipeline.window}"
+        )
+    t1 = np.concatenate(t1s)
+    k = len(pipeline.context)
+    return Segments(
+        np.concatenate(parts),
+        t1 - span,
+        t1,
+        np.concatenate(hugs),
+        np.concatenate(contexts).reshape(len(t1), k),
+    )
+
+
+def contact_levels(recs: list[Recording]) -> NDArray[np.float64]:
+    """Each hug's contact pressure (its baseline above the resting chamber), as live."""
+    levels = []
+    for rec in recs:
+        stream = ChestStream(StreamSettings(step=10**9))
+        for i in range(len(rec.t)):
+            outs = stream.feed(i, float(rec.t[i]), float(rec.pressure_pa[i]), float(rec.mic[i]))
+            found = [o for o in outs if isinstance(o, Contact) and o.baseline_pa is not None]
+            if found and stream.resting is not None:
+                levels.append(float(found[0].baseline_pa or 0.0) - stream.resting)
+                break
+    return np.asarray(levels, dtype=np.float64)
+
+
+def fitted(pipeline: Pipeline, recs: list[Recording]) -> Pipeline:
+    """The pipeline with its pressure reference set from the training people: their median
+    contact pressure, so a typical person's pressure keeps its size in pascal."""
+    if not pipeline.scale_ref_pa:
+        return pipeline
+    levels = contact_levels(recs)
+    if not len(levels):
+        raise ValueError("no hug in the training recordings reached its baseline")
+    return pipeline.with_scale(round(float(np.median(levels)), 1))
 
 
 def segment(
-    recs: list[Recording], spans: list[HugSpan | None], window: int, overlap: int
+    recs: list[Recording],
+    spans: list[HugSpan | None],
+    window: int,
+    overlap: int,
+    base: Pipeline = PAPER,
 ) -> Segments:
-    step = window - overlap
-    parts, t0s, t1s, hugs = [], [], [], []
-    for index, (rec, span) in enumerate(zip(recs, spans, strict=True)):
-        if span is None or span.end - span.start < window:
-            continue
-        sig = np.stack(
-            [
-                rec.pressure_pa[span.start : span.end] - span.baseline_pa,
-                rec.mic[span.start : span.end] - span.baseline_mic,
-            ],
-            axis=1,
-        )
-        views = sliding_window_view(sig, window, axis=0)[::step]  # (k, 2, W)
-        starts = np.arange(len(views)) * step + span.start
-        parts.append(np.moveaxis(views, 1, 2))
-        t0s.append(rec.t[starts])
-        t1s.append(rec.t[starts + window - 1])
-        hugs.append(np.full(len(views), index, dtype=np.int32))
-    if not parts:
-        raise ValueError(f"no hug in these recordings is longer than a window of {window}")
-    return Segments(
-        np.concatenate(parts), np.concatenate(t0s), np.concatenate(t1s), np.concatenate(hugs)
-    )
+    """A pipeline (the paper's by default) at window W and overlap O: the grid's points."""
+    pipe = replace(base, window=window, overlap=overlap)
+    return pipeline_segments(recs, pipe, [span is None for span in spans])
 
 
 def label_segments(seg: Segments, recs: list[Recording], threshold: float) -> NDArray[np.str_]:
@@ -120,7 +175,7 @@ def label_segments(seg: Segments, recs: list[Recording], threshold: float) -> ND
 
 
 def features_of(seg: Segments, batch: int = 20_000) -> NDArray[np.float64]:
-    """The 80 features of every segment, in batches to bound memory."""
+    """The 80 features of every segment, in batches to bound memory (its context apart)."""
     return np.concatenate(
         [extract(seg.windows[i : i + batch]) for i in range(0, len(seg.windows), batch)]
     )

@@ -33,6 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 RATE_HZ: Final = 45.0
+# Bumped whenever any feature's definition changes: a model trained on other features is refused.
+FEATURE_VERSION: Final = "2"
 SIGNALS: Final = ("pressure", "mic")
 ORDERS: Final = ("x", "d1", "d2")
 STATS: Final = ("sum", "min", "max", "mean", "median", "std", "var", "peaks", "iqr", "auc")

@@ -2,16 +2,18 @@
 
 A directory with ``manifest.json`` and, per hug, ``<user>/Hnn.samples.csv``
 (``t_s,pressure_pa,mic,...``) and ``<user>/Hnn.annotations.csv`` (``start_s,end_s,label``,
-the hug itself marked ``hug``). Recorded hugs from the robot use the same layout. Only the
-columns the classifier needs are read; the rest (a simulator's ground truth) is ignored here.
+the hug itself marked ``hug``). Recorded hugs from the robot use the same layout. The columns
+the classifier needs are read, and a fourth column named ``truth`` (a simulator's per-sample
+ground truth) when there is one: evaluation scores against it, training never sees it.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +43,8 @@ class Recording:
     mic: NDArray[np.float64]
     intervals: tuple[Interval, ...]  # gesture intervals (not the 'hug' mark)
     truth: tuple[Interval, ...]  # what the person really did, when the corpus knows
+    sample_truth: tuple[str, ...] | None = None  # per-sample truth label, when the corpus has it
+    person: str = ""  # who the user is across corpora (RecordingSet.person); "" = user_id
 
 
 @dataclass(frozen=True)
@@ -48,10 +52,20 @@ class RecordingSet:
     root: Path
     recordings: tuple[Recording, ...]
     sha256: str  # of every file read: what a model trained on it names
+    seed: int | None = None  # the simulator's seed, when a simulator wrote the corpus
 
     @property
     def users(self) -> list[str]:
         return sorted({r.user_id for r in self.recordings})
+
+    @property
+    def people(self) -> list[str]:
+        """Who the users are: a simulated corpus's ids name its seed too (every simulated
+        corpus calls its people P01, P02, …; the same seed makes the same people)."""
+        return [self.person(u) for u in self.users]
+
+    def person(self, user_id: str) -> str:
+        return user_id if self.seed is None else f"{user_id}@sim-seed-{self.seed}"
 
 
 def _intervals(path: Path) -> tuple[Interval, ...]:
@@ -70,14 +84,28 @@ def _intervals(path: Path) -> tuple[Interval, ...]:
     return tuple(out)
 
 
-def _samples(path: Path) -> NDArray[np.float64]:
+def _samples(path: Path, raw: bytes) -> tuple[NDArray[np.float64], tuple[str, ...] | None]:
+    """The numeric columns, and the per-sample truth when the 4th column is ``truth``."""
+    lines = raw.decode("utf-8", errors="replace").splitlines()
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=(0, 1, 2), ndmin=2)
-    except (OSError, ValueError) as exc:
+        data = np.loadtxt(lines, delimiter=",", skiprows=1, usecols=(0, 1, 2), ndmin=2)
+    except ValueError as exc:
         raise RecordingError(f"{path}: {exc}") from None
     if len(data) < 2 or not np.isfinite(data).all():
         raise RecordingError(f"{path}: fewer than 2 samples or non-finite values")
-    return data
+    header = lines[0].split(",") if lines else []
+    if len(header) < 4 or header[3].strip() != "truth":
+        return data, None
+    rows = [line for line in lines[1:] if line.strip()]
+    try:
+        truth = tuple(sys.intern(line.split(",")[3].strip()) for line in rows)
+    except IndexError:
+        raise RecordingError(f"{path}: a row has no truth column") from None
+    if len(truth) != len(data):
+        raise RecordingError(f"{path}: {len(truth)} truth labels for {len(data)} samples")
+    if not any(truth):
+        return data, None  # the column is there and empty: a recording from the robot
+    return data, truth
 
 
 def read_recordings(
@@ -100,8 +128,13 @@ def read_recordings(
     entries = manifest.get("hugs", [])
     for i, entry in enumerate(entries):
         samples_path = root / entry["samples"]
-        digest.update(samples_path.read_bytes())
-        data = _samples(samples_path)
+        try:
+            raw = samples_path.read_bytes()
+        except OSError as exc:
+            raise RecordingError(f"{samples_path}: {exc}") from None
+        digest.update(raw)
+        data, sample_truth = _samples(samples_path, raw)
+        _check_truth(samples_path, sample_truth, manifest.get("labels"))
         marks_path = root / entry["annotations"]
         if marks_path.exists():
             digest.update(marks_path.read_bytes())
@@ -117,10 +150,25 @@ def read_recordings(
                 mic=data[:, 2],
                 intervals=tuple(m for m in marks if m.label != "hug"),
                 truth=truth,
+                sample_truth=sample_truth,
             )
         )
         if progress is not None:
             progress(i + 1, len(entries))
     if not recordings:
         raise RecordingError(f"{manifest_path} lists no hugs")
-    return RecordingSet(root, tuple(recordings), digest.hexdigest())
+    seed = manifest.get("seed") if "generator" in manifest else None
+    out = RecordingSet(
+        root, tuple(recordings), digest.hexdigest(), seed if isinstance(seed, int) else None
+    )
+    people = tuple(replace(r, person=out.person(r.user_id)) for r in out.recordings)
+    return replace(out, recordings=people)
+
+
+def _check_truth(path: Path, truth: tuple[str, ...] | None, labels: object) -> None:
+    """Every truth label must be one the manifest declares (when it declares them)."""
+    if truth is None or not isinstance(labels, list):
+        return
+    unknown = set(truth) - {str(x) for x in labels}
+    if unknown:
+        raise RecordingError(f"{path}: truth labels {sorted(unknown)} are not among {labels}")

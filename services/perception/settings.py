@@ -13,7 +13,12 @@ from common.options import Option
 class PerceptionSettings:
     model: str = setting("models/gesture.onnx", "gesture model file written by 'huggiebot train'")
     all_robots: bool = setting(False, "serve every robot id on the bus, not only ours")
-    step: int = setting(10, "classify every N samples (the paper: 10, about 4.5 Hz)", lo=1, hi=1000)
+    step: int = setting(
+        0,
+        "classify every N samples; 0: the model's pipeline's own (paper 10, ours 5)",
+        lo=0,
+        hi=1000,
+    )
     stale_s: float = setting(0.5, "no chest sample for this long: the stream is stale", lo=0.05)
 
 

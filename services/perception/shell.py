@@ -16,6 +16,8 @@ import logging
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from common.config import Source
 from common.fields import Scalar
 from common.keys import Keys, robot_of
@@ -23,8 +25,9 @@ from common.messages import ChestSample, ContactEvent, GestureEstimate, Heartbea
 from common.runtime import Service, ServiceSpec
 from services.perception.classify import Classifier, load_classifier
 from services.perception.model_file import ModelFileError
+from services.perception.pipeline import PipelineError, pipeline_of
 from services.perception.settings import OPTIONS, PerceptionSettings
-from services.perception.stream import ChestStream, Contact, StreamSettings, Window
+from services.perception.stream import ChestStream, Contact, Window
 
 log = logging.getLogger("huggiebot.perception")
 HEARTBEAT_S = 0.1
@@ -36,7 +39,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "Classify the chest stream into hold, rub, pat and squeeze with the model from "
         "'huggiebot train'. Publishes ContactEvent on perception/contact (contact on, then on "
         "with the baseline after 150 samples, then off) and GestureEstimate on "
-        "perception/gesture every 10 samples during contact."
+        "perception/gesture during contact: every 10 samples with the paper's pipeline, every "
+        "5 with ours (the model file names its pipeline). Samples are placed on the model's "
+        "45 Hz grid by their timestamps: another board rate is resampled, loudly."
     )
     SPEC.add_options(parser)
 
@@ -50,6 +55,7 @@ class RobotStream:
     published_seq: dict[str, int] = field(default_factory=dict)
     handled: int = 0
     last_heartbeat: float = 0.0
+    rate_said: str = ""  # what was last said about the board's rate ("", resampling, refused)
 
 
 class PerceptionShell:
@@ -57,7 +63,8 @@ class PerceptionShell:
         self.service = service
         self.settings = settings
         self.classifier = classifier
-        self.stream_settings = StreamSettings(window=classifier.window, step=settings.step)
+        self.pipeline = pipeline_of(classifier.model.meta)
+        self.stream_settings = self.pipeline.stream(step=settings.step or None)
         self.robots: dict[str, RobotStream] = {}
         keys = Keys.fleet() if settings.all_robots else service.keys
         # One robot's perception is part of its safety chain: a failing handler restarts the
@@ -90,6 +97,8 @@ class PerceptionShell:
             else:
                 self.publish_gesture(rs, out, arrival)
         rs.handled += 1
+        if rs.handled % 45 == 0:
+            self.say_rate(rs)
         # paced in message time, like every logic timer: a replay at 5x still shows behavior
         # a heartbeat every 0.1 s of its clock (a clock that went back, a replay looping,
         # sends one at once). Stamped now, or with the sample's time when that is later (a
@@ -121,8 +130,30 @@ class PerceptionShell:
             ),
         )
 
+    def say_rate(self, rs: RobotStream) -> None:
+        """Loudly, once per change: the board is resampled onto the model's grid, or refused."""
+        grid = rs.stream.grid
+        problem = grid.rate_problem()
+        said = "refused" if problem else "resampling" if grid.resampling() else ""
+        if said == rs.rate_said:
+            return
+        rs.rate_said = said
+        if problem:
+            log.error("%s: %s; no gesture estimates until it is back", rs.keys.robot, problem)
+        elif said:
+            log.warning(
+                "%s: the chest board sends %.1f Hz, not the model's %g Hz: windows are "
+                "resampled onto the model's time grid",
+                rs.keys.robot,
+                grid.board_rate() or 0.0,
+                grid.rate_hz,
+            )
+        else:
+            log.info("%s: the chest board is back at the model's rate", rs.keys.robot)
+
     def publish_gesture(self, rs: RobotStream, w: Window, arrival: float) -> None:
-        (est,) = self.classifier.classify(w.samples[None])
+        context = np.asarray([w.context], dtype=np.float64) if w.context else None
+        (est,) = self.classifier.classify(w.samples[None], context)
         self.service.put(
             rs.keys.perception_gesture,
             GestureEstimate(
@@ -153,6 +184,8 @@ class PerceptionShell:
             "robots": len(self.robots),
             "stale": ",".join(stale)[:200],
             "gaps": sum(s.stream.gaps for s in self.robots.values()),
+            "refused_windows": sum(s.stream.refused for s in self.robots.values()),
+            "resampling": ",".join(sorted(r for r, s in self.robots.items() if s.rate_said))[:200],
             "model": self.settings.model[-200:],
         }
 
@@ -161,13 +194,15 @@ def run(args: argparse.Namespace, source: Source) -> int:
     service, perception = SPEC.start(args, source)
     try:
         classifier = load_classifier(perception.model)
-    except ModelFileError as exc:
+        pipeline = pipeline_of(classifier.model.meta)
+    except (ModelFileError, PipelineError) as exc:
         log.error("%s", exc)
         return 2
     meta = classifier.model.meta
     log.info(
-        "model %s: W=%d O=%d T=%.2f, classes %s, trained %s (%s)",
+        "model %s: pipeline %s, W=%d O=%d T=%.2f, classes %s, trained %s (%s)",
         perception.model,
+        pipeline.name,
         meta.window,
         meta.overlap,
         meta.threshold,

@@ -9,10 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import platform
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,11 +19,12 @@ import numpy as np
 
 from common.config import Source
 from services.perception.classify import load_classifier
-from services.perception.dataset import CLASSES, find_hug
-from services.perception.features import FEATURE_NAMES
-from services.perception.model_file import ModelMeta, save
+from services.perception.dataset import CLASSES, find_hug, fitted
+from services.perception.model_build import fit_and_save
+from services.perception.pipeline import PIPELINES, pipeline_named
 from services.perception.recordings import Recording, RecordingError, read_recordings
 from services.perception.report import write_report
+from services.perception.scoring import Scores, scores_of
 from services.perception.training import (
     PAPER_CHOICE,
     Config,
@@ -32,8 +32,9 @@ from services.perception.training import (
     ProtocolResult,
     choose_best,
     choose_paper,
+    fold_count,
     grid,
-    make_forest,
+    run_grouped_folds,
     run_protocol,
 )
 
@@ -44,9 +45,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Train the hold/rub/pat/squeeze random forest. Runs the paper's protocol (random "
         "70/20/10 split of segments, the 27-point W/O/T grid on validation, test on the rest) "
-        "and a user-independent protocol (split by person) side by side, writes a report "
-        "(grid table, confusion matrices as PNG and JSON, per-user accuracy) and the model "
-        "file (ONNX, with W, O, T, the feature list, the classes and a hash of the data)."
+        "and a user-independent protocol (grouped folds: every user tested once by a forest "
+        "that never saw them, the grid chosen on other users) side by side, scored by "
+        "accuracy, balanced accuracy and macro-F1 next to an always-hold baseline; writes a "
+        "report (grid table, confusion matrices as PNG and JSON, per-fold and per-user "
+        "figures) and the model file (ONNX, with W, O, T, the feature list, the classes and "
+        "a hash of the data)."
     )
     parser.add_argument("corpus", nargs="?", type=Path, help="corpus directory (manifest.json)")
     parser.add_argument("--out", type=Path, default=Path("runs/train"), help="report directory")
@@ -57,6 +61,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="where to write the model file",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--pipeline",
+        choices=sorted(PIPELINES),
+        default="paper",
+        help="paper: the paper's W/O/T pipeline and its grid; robust: ours (a 0.8 s window "
+        "every 0.11 s, the microphone above the room's tracked floor, pressure relative to the "
+        "person's contact; docs/perception.md)",
+    )
     parser.add_argument(
         "--select",
         choices=("paper", "best"),
@@ -69,6 +81,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--quick",
         action="store_true",
         help="only the chosen configuration instead of the 27-point grid",
+    )
+    parser.add_argument(
+        "--folds",
+        type=int,
+        default=None,
+        help="user-independent protocol: grouped folds over the users (default: min(8, users))",
     )
     parser.add_argument("--base", type=Path, help="transfer: the original torso's corpus")
     parser.add_argument("--add", type=Path, help="transfer: the new torso's recordings")
@@ -98,57 +116,9 @@ def _load(path: Path) -> tuple[list[Recording], str]:
     return list(recs.recordings), recs.sha256
 
 
-def _versions() -> dict[str, str]:
-    import onnx
-    import skl2onnx
-    import sklearn
-
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scikit-learn": sklearn.__version__,
-        "skl2onnx": skl2onnx.__version__,
-        "onnx": onnx.__version__,
-    }
-
-
-def fit_and_save(
-    cache: FeatureCache,
-    config: Config,
-    trees: int,
-    seed: int,
-    path: Path,
-    data_sha: str,
-    protocol: str,
-    notes: str,
-) -> int:
-    from skl2onnx import to_onnx
-
-    data = cache.labelled(config)
-    forest = make_forest(trees, seed)
-    forest.fit(data.X, data.y)  # type: ignore[attr-defined]
-    classes = tuple(str(c) for c in forest.classes_)  # type: ignore[attr-defined]
-    onx = to_onnx(
-        forest,
-        data.X[:1].astype(np.float32),
-        options={id(forest): {"zipmap": False}},
-        target_opset={"": 17, "ai.onnx.ml": 3},
-    )
-    meta = ModelMeta(
-        window=config.window,
-        overlap=config.overlap,
-        threshold=config.threshold,
-        features=FEATURE_NAMES,
-        classes=classes,
-        training_data_sha256=data_sha,
-        versions=_versions(),
-        protocol=protocol,
-        created=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        notes=notes,
-    )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save(path, onx, meta)
-    return len(data.y)
+def _people(recs: list[Recording]) -> tuple[str, ...]:
+    """Who trained the model, as ``huggiebot evaluate`` will recognise them again."""
+    return tuple(sorted({r.person or r.user_id for r in recs}))
 
 
 def _transfer_selection(
@@ -199,30 +169,35 @@ def _spans(recs: list[Recording]) -> list[Any]:
 def _run_full(args: argparse.Namespace) -> int:
     started = time.monotonic()
     recs, sha = _load(args.corpus)
-    log.info(
-        "corpus %s: %d hugs of %d users", args.corpus, len(recs), len({r.user_id for r in recs})
-    )
-    cache = FeatureCache(recs, _spans(recs))
-    configs = [Config(*PAPER_CHOICE)] if args.quick else grid()
-    choose = choose_paper if args.select == "paper" else choose_best
-    bar = _progress("grid", 2 * (len(configs) + 1))
-    results: list[ProtocolResult] = []
-    for name in ("paper", "users"):
-        results.append(
-            run_protocol(
-                name,
-                cache,
-                configs,
-                choose,
-                args.grid_trees,
-                args.seed,
-                tick=lambda _m: bar.update(1),
-            )
+    n_users = len({r.user_id for r in recs})
+    log.info("corpus %s: %d hugs of %d users", args.corpus, len(recs), n_users)
+    folds = fold_count(n_users, args.folds)
+    if not 2 <= folds <= n_users:
+        print(
+            f"huggiebot train: --folds {folds}: needs 2 to {n_users} (the corpus's users)",
+            file=sys.stderr,
         )
-        bar.update(1)
+        return 2
+    pipe = fitted(pipeline_named(args.pipeline), recs)
+    cache = FeatureCache(recs, _spans(recs), base=pipe)
+    if pipe.name == "paper":
+        configs = [Config(*PAPER_CHOICE)] if args.quick else grid()
+    else:  # ours was chosen on validation people (docs/perception.md): no grid to run
+        configs = [Config(pipe.window, pipe.overlap, pipe.threshold)]
+    choose = choose_paper if args.select == "paper" else choose_best
+    fold_steps = folds * (1 + (len(configs) if len(configs) > 1 else 0))
+    bar = _progress("grid", len(configs) + 1 + fold_steps)
+    paper = run_protocol(
+        "paper", cache, configs, choose, args.grid_trees, args.seed, tick=lambda _m: bar.update(1)
+    )
+    bar.update(1)
+    users = run_grouped_folds(
+        cache, configs, choose, args.grid_trees, args.seed, folds, tick=lambda _m: bar.update(1)
+    )
     bar.close()
+    results: list[ProtocolResult] = [paper, users]
     grid_s = time.monotonic() - started
-    chosen = results[0].chosen
+    chosen = paper.chosen
     rows = fit_and_save(
         cache,
         chosen,
@@ -232,6 +207,11 @@ def _run_full(args: argparse.Namespace) -> int:
         sha,
         protocol="all segments",
         notes=f"grid selection: {args.select}",
+        pipeline=replace(
+            pipe, window=chosen.window, overlap=chosen.overlap, threshold=chosen.threshold
+        ).to_dict(),
+        context=pipe.context,
+        training_users=_people(recs),
     )
     paths = write_report(
         args.out,
@@ -243,16 +223,37 @@ def _run_full(args: argparse.Namespace) -> int:
         seconds=grid_s,
         classes=CLASSES,
     )
-    paper, users = results
-    print(f"paper protocol (random split of segments): test accuracy {paper.test_accuracy:.1%}")
-    print(f"user-independent protocol (split by person): test accuracy {users.test_accuracy:.1%}")
-    print("the paper reports 88 % with its protocol")
+    _print_figures(paper, users)
     print(
         f"chosen W={chosen.window} O={chosen.overlap} T={chosen.threshold}; model trained on "
         f"all {rows} segments → {args.model}"
     )
     print(f"report: {paths['markdown']} (grid of {len(configs)} in {grid_s:.0f} s)")
     return 0
+
+
+def _strict(s: Scores) -> str:
+    hold = s.always_hold()
+    return (
+        f"accuracy {s.accuracy:.1%}, balanced accuracy {s.balanced_accuracy:.1%}, "
+        f"macro-F1 {s.macro_f1:.2f} (always hold: {hold.accuracy:.1%}, "
+        f"{hold.balanced_accuracy:.1%}, {hold.macro_f1:.2f})"
+    )
+
+
+def _print_figures(paper: ProtocolResult, users: ProtocolResult) -> None:
+    print(f"paper protocol (random split of segments), test part: {_strict(paper.test_scores)}")
+    acc = users.over_folds(lambda s: s.accuracy)
+    bal = users.over_folds(lambda s: s.balanced_accuracy)
+    if acc is not None and bal is not None:
+        print(
+            f"user-independent ({acc.n} grouped folds, every user tested once): accuracy "
+            f"{acc.mean:.1%} ± {acc.sd:.1%} (95 % CI {acc.lo:.1%}–{acc.hi:.1%}), balanced "
+            f"accuracy {bal.mean:.1%} ± {bal.sd:.1%} (95 % CI {bal.lo:.1%}–{bal.hi:.1%}); "
+            "mean ± SD over folds, t-interval over folds"
+        )
+    print(f"user-independent, all folds pooled: {_strict(users.test_scores)}")
+    print("the paper reports 88 % accuracy with its protocol")
 
 
 def _run_transfer(args: argparse.Namespace) -> int:
@@ -275,6 +276,7 @@ def _run_transfer(args: argparse.Namespace) -> int:
         sha,
         protocol="transfer",
         notes=f"80% of {args.base_users} original users + all new-torso trials",
+        training_users=_people(train),
     )
     summary: dict[str, Any] = {
         "base": str(args.base),
@@ -289,8 +291,11 @@ def _run_transfer(args: argparse.Namespace) -> int:
         data = held_cache.labelled(config)
         clf = load_classifier(str(args.model))
         pred = np.array(clf.model.classes)[clf.model.predict_proba(data.X).argmax(axis=1)]
+        held_scores = scores_of(data.y, pred)
         summary["held_out_accuracy"] = float((pred == data.y).mean())
-        print(f"held-out original hugs: accuracy {summary['held_out_accuracy']:.1%}")
+        summary["held_out_scores"] = held_scores.summary()
+        summary["held_out_always_hold"] = held_scores.always_hold().summary()
+        print(f"held-out original hugs: {_strict(held_scores)}")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "transfer.json").write_text(json.dumps(summary, indent=1))
     print(f"transfer model on {len(train)} recordings ({rows} segments) → {args.model}")

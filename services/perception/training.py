@@ -4,8 +4,12 @@ Paper (§06): segments of every hug pooled, split at random 70 % train / 20 % va
 10 % test; a random forest per point of the W × O × T grid scored on the validation part; the
 chosen configuration scored on the test part. Overlapping windows of one hug then sit on both
 sides of the split, so the test part holds near-copies of training rows and the figure is
-optimistic. The user-independent protocol splits by person instead (70/20/10 of the users), the
-situation of a robot meeting someone new.
+optimistic. The user-independent protocol keeps people apart instead, the situation of a robot
+meeting someone new: grouped k-fold over all users (each user in exactly one test fold), the
+grid chosen inside each fold on a validation part made of other users, so no test user
+influences any choice; its figures are the mean and SD over folds with a 95 % t-interval.
+Every protocol is scored by accuracy and, per window and class, by balanced accuracy and
+macro-F1, next to what "hold" for every window would score (``scoring.py``).
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ from services.perception.dataset import (
     label_segments,
     segment,
 )
+from services.perception.pipeline import PAPER, Pipeline
 from services.perception.recordings import Recording
+from services.perception.scoring import Scores, scores_of
 
 PAPER_GRID_W = (50, 75, 100)
 PAPER_GRID_O = (37, 25, 12)
@@ -33,6 +39,7 @@ PAPER_GRID_T = (0.75, 0.5, 0.25)
 PAPER_CHOICE = (50, 37, 0.75)
 PAPER_TEST_ACCURACY = 0.88
 SPLIT = (0.7, 0.2, 0.1)
+MAX_FOLDS = 8
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,12 @@ class Labelled:
     y: NDArray[np.str_]
     users: NDArray[np.str_]
     hugs: NDArray[np.int32]
+    context: NDArray[np.float64]  # (n, K): the pipeline's context features, K may be 0
+
+    @property
+    def rows(self) -> NDArray[np.float64]:
+        """What the forest sees: the window features, then the context."""
+        return np.hstack([self.X, self.context]) if self.context.shape[1] else self.X
 
 
 def grid(
@@ -90,20 +103,23 @@ def user_split(users: NDArray[np.str_], rng: np.random.Generator) -> Split:
 class FeatureCache:
     """Features depend on W and O only; T changes just the labels. Compute each (W, O) once."""
 
-    def __init__(self, recs: list[Recording], spans: list[HugSpan | None]) -> None:
+    def __init__(
+        self, recs: list[Recording], spans: list[HugSpan | None], base: Pipeline = PAPER
+    ) -> None:
         self.recs = recs
         self.spans = spans
+        self.base = base
         self._seg: dict[tuple[int, int], tuple[Segments, NDArray[np.float64]]] = {}
 
     def labelled(self, config: Config) -> Labelled:
         key = (config.window, config.overlap)
         if key not in self._seg:
-            seg = segment(self.recs, self.spans, config.window, config.overlap)
+            seg = segment(self.recs, self.spans, config.window, config.overlap, self.base)
             self._seg[key] = (seg, features_of(seg))
         seg, X = self._seg[key]
         y = label_segments(seg, self.recs, config.threshold)
         users = np.array([self.recs[h].user_id for h in seg.hug])
-        return Labelled(config, X, y, users, seg.hug)
+        return Labelled(config, X, y, users, seg.hug, seg.context)
 
 
 def make_forest(trees: int, seed: int) -> object:
@@ -131,7 +147,26 @@ def confusion(truth: NDArray[np.str_], pred: NDArray[np.str_]) -> list[list[int]
 class GridRow:
     config: Config
     segments: int
-    val_accuracy: float
+    val_accuracy: float  # nan: not measured (a single configuration needs no choice)
+
+
+@dataclass(frozen=True)
+class MeanCI:
+    """Mean and SD over folds, with a 95 % t-interval of the mean."""
+
+    mean: float
+    sd: float
+    lo: float
+    hi: float
+    n: int
+
+
+@dataclass(frozen=True)
+class FoldResult:
+    test_users: tuple[str, ...]
+    chosen: Config
+    scores: Scores
+    val_rows: tuple[GridRow, ...]
 
 
 @dataclass(frozen=True)
@@ -143,6 +178,42 @@ class ProtocolResult:
     test_confusion: list[list[int]]
     per_user: dict[str, float]  # test accuracy per user present in the test part
     test_segments: int
+    test_scores: Scores
+    folds: tuple[FoldResult, ...] = ()  # grouped folds: one per fold, every user tested once
+
+    def over_folds(self, figure: Callable[[Scores], float]) -> MeanCI | None:
+        """A figure's mean, SD and 95 % t-interval over the folds (None without folds)."""
+        return t_interval([figure(f.scores) for f in self.folds]) if self.folds else None
+
+
+def t_interval(values: list[float], level: float = 0.95) -> MeanCI:
+    """Mean ± t(level, n − 1) · SD / √n: the folds taken as a sample of test groups."""
+    from scipy.stats import t as student_t
+
+    arr = np.asarray(values, dtype=np.float64)
+    n = len(arr)
+    mean = float(arr.mean())
+    if n < 2:
+        return MeanCI(mean, 0.0, float("nan"), float("nan"), n)
+    sd = float(arr.std(ddof=1))
+    half = float(student_t.ppf(0.5 + level / 2, n - 1)) * sd / np.sqrt(n)
+    return MeanCI(mean, sd, mean - half, mean + half, n)
+
+
+def _fit_predict(
+    data: Labelled, train: NDArray[np.bool_], test: NDArray[np.bool_], trees: int, seed: int
+) -> NDArray[np.str_]:
+    forest = make_forest(trees, seed)
+    forest.fit(data.rows[train], data.y[train])  # type: ignore[attr-defined]
+    return np.asarray(forest.predict(data.rows[test]))  # type: ignore[attr-defined]
+
+
+def _per_user(
+    truth: NDArray[np.str_], pred: NDArray[np.str_], users: NDArray[np.str_]
+) -> dict[str, float]:
+    return {
+        str(u): accuracy(truth[users == u], pred[users == u]) for u in sorted(set(users.tolist()))
+    }
 
 
 def run_protocol(
@@ -154,7 +225,8 @@ def run_protocol(
     seed: int,
     tick: Callable[[str], None] = lambda _msg: None,
 ) -> ProtocolResult:
-    """Grid on validation, then the chosen configuration on test."""
+    """Grid on validation, then the chosen configuration on test (one split: ``paper`` at
+    random by segment, ``users`` by person)."""
     rows: list[GridRow] = []
     splits: dict[Config, Split] = {}
     for config in configs:
@@ -163,24 +235,132 @@ def run_protocol(
         split = random_split(len(data.y), rng) if name == "paper" else user_split(data.users, rng)
         splits[config] = split
         forest = make_forest(trees, seed)
-        forest.fit(data.X[split.train], data.y[split.train])  # type: ignore[attr-defined]
-        pred = forest.predict(data.X[split.val])  # type: ignore[attr-defined]
+        forest.fit(data.rows[split.train], data.y[split.train])  # type: ignore[attr-defined]
+        pred = forest.predict(data.rows[split.val])  # type: ignore[attr-defined]
         rows.append(GridRow(config, len(data.y), accuracy(data.y[split.val], pred)))
         tick(f"{name} W={config.window} O={config.overlap} T={config.threshold}")
     chosen = choose(rows)
     data = cache.labelled(chosen)
     split = splits.get(chosen) or random_split(len(data.y), np.random.default_rng(seed))
     forest = make_forest(trees, seed)
-    forest.fit(data.X[split.train], data.y[split.train])  # type: ignore[attr-defined]
-    pred = forest.predict(data.X[split.test])  # type: ignore[attr-defined]
+    forest.fit(data.rows[split.train], data.y[split.train])  # type: ignore[attr-defined]
+    pred = np.asarray(forest.predict(data.rows[split.test]))  # type: ignore[attr-defined]
     truth = data.y[split.test]
-    users = data.users[split.test]
-    per_user = {
-        str(u): accuracy(truth[users == u], pred[users == u]) for u in sorted(set(users.tolist()))
-    }
+    result = scores_of(truth, pred)
     return ProtocolResult(
-        name, rows, chosen, accuracy(truth, pred), confusion(truth, pred), per_user, len(truth)
+        name,
+        rows,
+        chosen,
+        accuracy(truth, pred),
+        confusion(truth, pred),
+        _per_user(truth, pred, data.users[split.test]),
+        len(truth),
+        result,
     )
+
+
+def user_folds(users: Iterable[str], k: int, seed: int) -> list[tuple[str, ...]]:
+    """Grouped k-fold: the users shuffled and dealt into k test groups, each user in exactly
+    one; sizes differ by at most one."""
+    names = sorted(set(users))
+    if not 2 <= k <= len(names):
+        raise ValueError(f"{k} folds need 2 to {len(names)} users' worth of folds")
+    order = [names[i] for i in np.random.default_rng(seed).permutation(len(names))]
+    return [tuple(sorted(order[i::k])) for i in range(k)]
+
+
+def fold_count(users: int, asked: int | None = None) -> int:
+    """k = min(MAX_FOLDS, users) unless asked for."""
+    return min(MAX_FOLDS, users) if asked is None else asked
+
+
+def _validation_users(rest: list[str], rng: np.random.Generator) -> set[str]:
+    """Of the users outside the test fold, the share the paper gives validation (20 of 90)."""
+    n = max(1, round(SPLIT[1] / (SPLIT[0] + SPLIT[1]) * len(rest)))
+    return set(rng.choice(rest, size=min(n, len(rest) - 1), replace=False).tolist())
+
+
+def _choose_in_fold(
+    cache: FeatureCache,
+    configs: list[Config],
+    choose: Callable[[list[GridRow]], Config],
+    rest: list[str],
+    trees: int,
+    seed: int,
+    tick: Callable[[str], None],
+) -> tuple[Config, tuple[GridRow, ...]]:
+    """The grid on a validation part of ``rest`` users only (no test user is looked at)."""
+    if len(configs) == 1:
+        return configs[0], ()
+    val_users = _validation_users(rest, np.random.default_rng(seed))
+    rows = []
+    for config in configs:
+        data = cache.labelled(config)
+        val = np.isin(data.users, list(val_users))
+        train = np.isin(data.users, rest) & ~val
+        pred = _fit_predict(data, train, val, trees, seed)
+        rows.append(GridRow(config, len(data.y), accuracy(data.y[val], pred)))
+        tick(f"fold W={config.window} O={config.overlap} T={config.threshold}")
+    return choose(rows), tuple(rows)
+
+
+def run_grouped_folds(
+    cache: FeatureCache,
+    configs: list[Config],
+    choose: Callable[[list[GridRow]], Config],
+    trees: int,
+    seed: int,
+    k: int | None = None,
+    tick: Callable[[str], None] = lambda _msg: None,
+) -> ProtocolResult:
+    """User-independent: every user tested once, by a forest that never saw them, with the
+    configuration chosen on other users; pooled scores plus one Scores per fold."""
+    all_users = sorted({r.user_id for r in cache.recs})
+    groups = user_folds(all_users, fold_count(len(all_users), k), seed)
+    folds: list[FoldResult] = []
+    truth_all: list[NDArray[np.str_]] = []
+    pred_all: list[NDArray[np.str_]] = []
+    users_all: list[NDArray[np.str_]] = []
+    for test_users in groups:
+        rest = [u for u in all_users if u not in test_users]
+        chosen, val_rows = _choose_in_fold(cache, configs, choose, rest, trees, seed, tick)
+        data = cache.labelled(chosen)
+        test = np.isin(data.users, list(test_users))
+        pred = _fit_predict(data, ~test, test, trees, seed)
+        folds.append(FoldResult(test_users, chosen, scores_of(data.y[test], pred), val_rows))
+        truth_all.append(data.y[test])
+        pred_all.append(pred)
+        users_all.append(data.users[test])
+        tick(f"fold of {', '.join(test_users)}")
+    truth, pred, users = (np.concatenate(x) for x in (truth_all, pred_all, users_all))
+    return ProtocolResult(
+        "users",
+        _mean_rows(cache, configs, folds),
+        _most_chosen(folds),
+        accuracy(truth, pred),
+        confusion(truth, pred),
+        _per_user(truth, pred, users),
+        len(truth),
+        scores_of(truth, pred),
+        tuple(folds),
+    )
+
+
+def _mean_rows(
+    cache: FeatureCache, configs: list[Config], folds: list[FoldResult]
+) -> list[GridRow]:
+    """Per configuration: the validation accuracy averaged over the folds."""
+    rows = []
+    for config in configs:
+        vals = [r.val_accuracy for f in folds for r in f.val_rows if r.config == config]
+        segments = len(cache.labelled(config).y)
+        rows.append(GridRow(config, segments, float(np.mean(vals)) if vals else float("nan")))
+    return rows
+
+
+def _most_chosen(folds: list[FoldResult]) -> Config:
+    picks = [f.chosen for f in folds]
+    return max(picks, key=picks.count)
 
 
 def choose_paper(rows: list[GridRow]) -> Config:

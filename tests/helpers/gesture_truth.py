@@ -1,40 +1,37 @@
 """Gesture estimates scored window by window against the simulator's truth, strictly.
 
-The paper's accuracy (the instructed gesture or hold, over all detections of a hug) is met in
-full by a classifier that always says "hold". Here a window counts for the class that covers
-at least three quarters of its samples in the simulator's per-sample truth (the training's own
-labelling threshold; windows across a change count for none), and a class is served only by
-naming it: the score is each class's recall and their mean, the balanced accuracy. "Hold" for
-everything has a recall of 0 on every gesture and a balanced accuracy of 1/k over k classes.
+The scoring itself is ``services.perception.scoring`` (a window counts for the class covering
+three quarters of its truth samples; balanced accuracy = the mean recall of the classes with
+enough windows); this module adds what the tests need around it: a fresh simulated person's
+scripted hugs, a timeline of the simulator's integer labels, and a pass/fail check.
 """
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from services.perception.recordings import Recording
-from sim.touch.labels import Action, Label
+from services.perception.scoring import MIN_WINDOWS, PURITY, Scores, class_codes, majority_class
+from services.perception.scoring import scores as _scores
+from sim.touch.labels import LABEL_NAMES, Action
 from sim.touch.model import HugTrace, simulate_hug
 from sim.touch.person import sample_person
 from sim.touch.script import instructed_hug_script
 
-TRUTH_CLASS: dict[int, str] = {
-    Label.NONE: "hold",  # hands off inside a window (a re-grip, the hug's edges): no gesture
-    Label.HOLD: "hold",
-    Label.RUB: "rub",
-    Label.PAT: "pat",
-    Label.SQUEEZE: "squeeze",
-    Label.SQUEEZE_RUB: "squeeze",  # the combined gestures are squeezes to the classifier
-    Label.SQUEEZE_PAT: "squeeze",
-}
-PURITY = 0.75
-MIN_WINDOWS = 8
-"""A class with fewer windows of its own is not scored: too few to say anything."""
+__all__ = [
+    "MIN_WINDOWS",
+    "PURITY",
+    "Score",
+    "Timeline",
+    "as_recording",
+    "check_strict",
+    "score",
+    "scripted_hugs",
+]
+Score = Scores
 MIN_BALANCED = 0.6
 MIN_RECALL = 0.4
 
@@ -56,15 +53,18 @@ def as_recording(trace: HugTrace, hug_id: str, action: Action) -> Recording:
         trace.mic.astype(np.float64),
         (),
         (),
+        tuple(LABEL_NAMES[int(k)] for k in trace.label),
     )
 
 
 class Timeline:
-    """Per-sample truth on the clock the estimates are stamped with."""
+    """Per-sample truth (the simulator's integer labels) on the clock the estimates are
+    stamped with."""
 
     def __init__(self, times: ArrayLike, labels: ArrayLike) -> None:
         self.times = np.asarray(times, dtype=np.float64)
         self.labels = np.asarray(labels, dtype=np.int64)
+        self.codes = class_codes(LABEL_NAMES[int(k)] for k in self.labels)
 
     def nearest(self, t: float) -> int:
         """The index of the sample nearest ``t``."""
@@ -78,36 +78,12 @@ class Timeline:
         i = self.nearest(end_t)
         if i + 1 < samples:
             return None
-        classes = Counter(TRUTH_CLASS[int(k)] for k in self.labels[i + 1 - samples : i + 1])
-        top, count = classes.most_common(1)[0]
-        return top if count >= PURITY * samples else None
-
-
-@dataclass(frozen=True)
-class Score:
-    windows: dict[str, int]  # windows of each true class
-    hits: dict[str, int]  # of those, the ones named as that class
-
-    @property
-    def recall(self) -> dict[str, float]:
-        return {c: self.hits.get(c, 0) / n for c, n in self.windows.items() if n >= MIN_WINDOWS}
-
-    @property
-    def balanced(self) -> float:
-        recall = self.recall
-        return sum(recall.values()) / len(recall) if recall else 0.0
+        return majority_class(self.codes[i + 1 - samples : i + 1])
 
 
 def score(pairs: Iterable[tuple[str | None, str]]) -> Score:
     """(true class or None, predicted label) per window → per-class counts."""
-    windows: Counter[str] = Counter()
-    hits: Counter[str] = Counter()
-    for truth, predicted in pairs:
-        if truth is None:
-            continue
-        windows[truth] += 1
-        hits[truth] += predicted == truth
-    return Score(dict(windows), dict(hits))
+    return _scores(pairs)
 
 
 def check_strict(

@@ -24,7 +24,7 @@ from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.integration
 KEYS = Keys("huggie")
-SPEEDUP = 3.0  # the board runs 3x faster than real time: the logic counts samples, not seconds
+SPEEDUP = 1.0  # real time: windows and baselines are spans of the samples' own time
 
 
 @dataclass

@@ -69,7 +69,16 @@ def test_train_writes_the_report_and_a_loadable_model(
     assert report["classes"] == ["hold", "pat", "rub", "squeeze"]
     protocols = {p["name"]: p for p in report["protocols"]}
     assert set(protocols) == {"paper", "users"}
+    folds = protocols["users"]["folds"]
+    tested = [u for f in folds for u in f["test_users"]]
+    assert len(folds) == 6 and sorted(tested) == [f"P{i:02d}" for i in range(1, 7)]
+    assert set(protocols["users"]["per_user"]) == set(tested)  # every user tested once
+    over = protocols["users"]["over_folds"]["balanced_accuracy"]
+    assert over["lo"] <= over["mean"] <= over["hi"] and over["n"] == 6
     for protocol in protocols.values():
+        scores, hold = protocol["scores"], protocol["always_hold"]
+        assert hold["balanced_accuracy"] == pytest.approx(0.25)
+        assert scores["balanced_accuracy"] >= 0.6 and scores["macro_f1"] >= 0.6, scores
         confusion = np.array(protocol["confusion"])
         assert confusion.shape == (4, 4) and confusion.sum() == protocol["test_segments"]
         accuracy = np.trace(confusion) / confusion.sum()
@@ -80,10 +89,17 @@ def test_train_writes_the_report_and_a_loadable_model(
         assert recall.mean() >= 0.6 and recall.min() >= 0.5, (protocol["name"], recall)
     for name in ("report.md", "confusion_paper.png", "confusion_users.png", "per_user.png"):
         assert (tmp_path / "run" / name).stat().st_size > 0
+    assert "grouped folds" in out.stdout and "balanced accuracy" in out.stdout
     meta = load_classifier(str(model)).model.meta
     assert (meta.window, meta.overlap, meta.threshold) == (50, 37, 0.75)
     assert meta.classes == ("hold", "pat", "rub", "squeeze")
     assert meta.training_data_sha256 == report["training_data_sha256"] == corpus_sha256(base)
+    ev = huggiebot(
+        "evaluate", str(base), "--model", str(model), "--step", "model", "--out", str(tmp_path)
+    )
+    assert ev.returncode == 0 and "trained on this very corpus" in ev.stderr, ev.stderr
+    figures = json.loads((tmp_path / "evaluate.json").read_text())
+    assert figures["step"] == 50 - 37 and len(figures["warnings"]) >= 1
 
 
 def test_transfer_and_evaluate(corpora: tuple[Path, Path], tmp_path: Path) -> None:
@@ -117,9 +133,18 @@ def test_transfer_and_evaluate(corpora: tuple[Path, Path], tmp_path: Path) -> No
     assert set(figures["per_user"]) == {"P01", "P02"}
     assert all(h["detections"] > 0 for h in figures["hugs"]) and len(figures["hugs"]) == 8
     assert figures["mean_user_accuracy"] >= 0.8
+    assert figures["always_hold_mean_user_accuracy"] == 1.0  # why lenient alone says little
+    strict = figures["strict"]
+    assert strict["always_hold"]["balanced_accuracy"] == pytest.approx(0.25)
+    assert strict["overall"]["balanced_accuracy"] >= 0.6, strict["overall"]
+    assert strict["overall"]["windows"] > 0 and figures["step"] > 0
+    assert (tmp_path / "ev" / "confusion.png").exists()
+    # the transfer model was trained on these very new-torso hugs (another data hash, though)
+    assert not any("this very corpus" in w for w in figures["warnings"]), figures["warnings"]
     # every gesture is seen, soon after it starts (a model that never names one has no delay)
     delays = figures["median_delay_s"]
     assert set(delays) == {"pat", "rub", "squeeze"} and all(0 < d < 2.0 for d in delays.values())
+    assert all(figures["p90_delay_s"][g] >= delays[g] for g in delays)
     assert (tmp_path / "ev" / "per_user.png").exists()
 
 

@@ -79,13 +79,15 @@ def test_offline_hug_matches_the_live_rule() -> None:
 
 
 def test_segment_labels_follow_the_overlap_threshold() -> None:
-    r = rec(hug_signal(), (Interval(5.0, 8.0, "rub"), Interval(8.0, 9.0, "squeeze-pat")))
+    r = rec(hug_signal(), (Interval(7.0, 9.0, "rub"), Interval(9.0, 10.0, "squeeze-pat")))
     spans = [find_hug(r)]
     seg = segment([r], spans, 50, 37)
+    assert seg.t1[0] >= 250 / 45  # the first window once the baseline is taken, as live
+    assert np.allclose(np.diff(seg.t1), 13 / 45)
     labels = label_segments(seg, [r], 0.75)
-    inside = (seg.t0 >= 5.0) & (seg.t1 <= 8.0)
+    inside = (seg.t0 >= 7.0) & (seg.t1 <= 9.0)
     assert set(labels[inside]) == {"rub"}
-    assert set(labels[seg.t1 < 5.0]) == {"hold"}
+    assert set(labels[seg.t1 < 7.0]) == {"hold"}
     assert "squeeze" in set(labels)  # the combined gesture counts as a squeeze
     half = label_segments(seg, [r], 0.25)
     assert (half != "hold").sum() > (labels != "hold").sum()
