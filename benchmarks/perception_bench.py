@@ -50,13 +50,18 @@ def window_latency(model_path: Path, n: int) -> None:
     width = clf.window
     rng = np.random.default_rng(0)
     windows = rng.normal(size=(n, width, 2)) * [30.0, 20.0]
+    context = np.abs(rng.normal(size=(1, len(clf.context)))) * 50.0 if clf.context else None
+
+    def one_call(w: np.ndarray) -> object:
+        return clf.classify(w, context)
 
     def two_step(w: np.ndarray) -> object:
-        return clf.model.predict_proba(extract(w))
+        rows = extract(w)
+        return clf.model.predict_proba(rows if context is None else np.hstack([rows, context]))
 
     one, two, feats = [], [], []
     for part in np.array_split(windows, 10):
-        one += _per_window(part, clf.classify)
+        one += _per_window(part, one_call)
         two += _per_window(part, two_step)
         feats += _per_window(part, extract)
     X = extract(windows[:2000])
@@ -125,6 +130,10 @@ def main() -> None:
         else:
             model = train_grid(corpus, root)
         window_latency(model, 500 if args.quick else 5000)
+        robust = root / "robust.onnx"
+        train(corpus, root / "run-robust", robust, "--quick", "--pipeline", "robust")
+        print("our pipeline (W=36 and two context features, a window every 5 samples):")
+        window_latency(robust, 500 if args.quick else 5000)
         from benchmarks.perception_fleet import fleet
 
         for n in args.robots[:2] if args.quick else args.robots:

@@ -17,9 +17,11 @@ forest. Per population and pipeline:
 - false alarms: the share of true-hold windows answered with a gesture (noisy populations);
 - median delay from a gesture's true onset to its first correct detection, per gesture.
 
-``--choose`` scores the candidate pipelines on validation people (other seeds) and prints
-which is best by strict balanced accuracy with the false alarms and delays beside: the
-choice of ours was made that way, never on the test populations.
+``--choose`` scores the candidate pipelines on validation people (other seeds, never the test
+ones). Ours is, among the candidates whose false alarms in the noisy validation populations stay
+at or under 5 % and whose strict balanced accuracy is within 2 points of the best such one on
+every validation population, the fastest (median onset to detection): chosen that way, never
+on the test populations.
 """
 
 from __future__ import annotations
@@ -151,20 +153,36 @@ def _cell(r: Result, noisy: bool) -> str:
     )
 
 
+HEADER = (
+    "| population | pipeline (trained on) | strict balanced accuracy | macro-F1 | squeeze recall "
+    "| gestures in true holds, noisy rooms | lenient (paper's) | always hold: lenient / strict "
+    "| median onset → detection, rub / pat / squeeze (s) |"
+)
+
+
+def _row(population_name: str, label: str, r: Result, noisy: bool) -> str:
+    squeeze = r.strict.recall.get("squeeze", float("nan"))
+    hold = r.strict.always_hold()
+    delay = " / ".join(f"{r.delays.get(g, float('nan')):.2f}" for g in ("rub", "pat", "squeeze"))
+    fa = f"{r.false_alarm:.1%}" if noisy else "–"
+    return (
+        f"| {population_name} | {label} | {r.strict.balanced_accuracy:.1%} | "
+        f"{r.strict.macro_f1:.2f} | {squeeze:.0%} | {fa} | {r.lenient:.1%} | "
+        f"100 % / {hold.balanced_accuracy:.0%} | {delay} |"
+    )
+
+
 def table(users: int, seed: int, rows: list[tuple[str, Pipeline, list[Hug]]], folder: Path) -> None:
     tests = {name: hugs_of(users, seed + i, population(name)) for i, name in enumerate(POPULATIONS)}
-    print(
-        "cells: strict balanced accuracy · macro-F1 · squeeze recall · false alarms in true holds"
-        " (noisy rooms) · lenient paper accuracy (always-hold: 100 %) · median onset→detection"
-        " rub/pat/squeeze"
-    )
-    print("| pipeline (trained on) | " + " | ".join(POPULATIONS) + " |")
-    print("|---|" + "---|" * len(POPULATIONS))
+    models = []
     for label, pipeline, train_hugs in rows:
-        started = time.monotonic()
-        clf = train(pipeline, train_hugs, folder)
-        cells = [_cell(run(clf, hugs), any(h.noisy for h in hugs)) for hugs in tests.values()]
-        print(f"| {label} | " + " | ".join(cells) + f" |  ({time.monotonic() - started:.0f} s)")
+        models.append((label, train(pipeline, train_hugs, folder)))
+    print(HEADER)
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, hugs in tests.items():
+        noisy = any(h.noisy for h in hugs)
+        for label, clf in models:
+            print(_row(name, label, run(clf, hugs), noisy), flush=True)
 
 
 CANDIDATES = (
@@ -186,7 +204,7 @@ def choose(users: int, train_hugs: list[Hug], folder: Path) -> None:
     print("validation people (seeds from 100, never the test seeds):")
     for cand in CANDIDATES:
         clf = train(cand, train_hugs, folder)
-        cells = [f"{n}: {_cell(run(clf, h), n != 'default')}" for n, h in val.items()]
+        cells = [f"{n}: {_cell(run(clf, h), any(x.noisy for x in h))}" for n, h in val.items()]
         print(
             f"W={cand.window} T={cand.threshold} min_p={cand.doubtful_min_p}: " + " | ".join(cells)
         )
@@ -212,8 +230,8 @@ def main() -> None:
         TEST_SEED,
         [
             ("paper (default corpus)", PAPER, default_hugs),
-            ("paper (mixed corpus)", PAPER, train_hugs),
-            ("ours (mixed corpus)", ROBUST, train_hugs),
+            ("paper (lab corpus)", PAPER, train_hugs),
+            ("ours (lab corpus)", ROBUST, train_hugs),
         ],
         folder,
     )

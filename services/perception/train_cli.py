@@ -185,7 +185,8 @@ def _run_full(args: argparse.Namespace) -> int:
     else:  # ours was chosen on validation people (docs/perception.md): no grid to run
         configs = [Config(pipe.window, pipe.overlap, pipe.threshold)]
     choose = choose_paper if args.select == "paper" else choose_best
-    fold_steps = folds * (1 + (len(configs) if len(configs) > 1 else 0))
+    grids = 1 if args.select == "paper" else folds  # the paper's choice: one fold's grid
+    fold_steps = folds + grids * (len(configs) if len(configs) > 1 else 0)
     bar = _progress("grid", len(configs) + 1 + fold_steps)
     paper = run_protocol(
         "paper", cache, configs, choose, args.grid_trees, args.seed, tick=lambda _m: bar.update(1)
@@ -290,7 +291,7 @@ def _run_transfer(args: argparse.Namespace) -> int:
         held_cache = FeatureCache(held, _spans(held))
         data = held_cache.labelled(config)
         clf = load_classifier(str(args.model))
-        pred = np.array(clf.model.classes)[clf.model.predict_proba(data.X).argmax(axis=1)]
+        pred = np.array(clf.model.classes)[clf.model.predict_proba(data.rows).argmax(axis=1)]
         held_scores = scores_of(data.y, pred)
         summary["held_out_accuracy"] = float((pred == data.y).mean())
         summary["held_out_scores"] = held_scores.summary()

@@ -314,16 +314,25 @@ def run_grouped_folds(
     tick: Callable[[str], None] = lambda _msg: None,
 ) -> ProtocolResult:
     """User-independent: every user tested once, by a forest that never saw them, with the
-    configuration chosen on other users; pooled scores plus one Scores per fold."""
+    configuration chosen on other users; pooled scores plus one Scores per fold.
+
+    When the rule does not look at the data (the paper's choice, in the grid), only the first
+    fold runs the grid on its validation users, for the report's by-user grid table; the
+    others test the fixed choice (the grid in every fold would choose it eight times over)."""
     all_users = sorted({r.user_id for r in cache.recs})
     groups = user_folds(all_users, fold_count(len(all_users), k), seed)
+    fixed = choose is choose_paper and Config(*PAPER_CHOICE) in configs
     folds: list[FoldResult] = []
     truth_all: list[NDArray[np.str_]] = []
     pred_all: list[NDArray[np.str_]] = []
     users_all: list[NDArray[np.str_]] = []
-    for test_users in groups:
+    for index, test_users in enumerate(groups):
         rest = [u for u in all_users if u not in test_users]
-        chosen, val_rows = _choose_in_fold(cache, configs, choose, rest, trees, seed, tick)
+        val_rows: tuple[GridRow, ...] = ()
+        if fixed and index > 0:
+            chosen = Config(*PAPER_CHOICE)
+        else:
+            chosen, val_rows = _choose_in_fold(cache, configs, choose, rest, trees, seed, tick)
         data = cache.labelled(chosen)
         test = np.isin(data.users, list(test_users))
         pred = _fit_predict(data, ~test, test, trees, seed)

@@ -37,12 +37,13 @@ def test_two_robots_one_process(procs: Procs, bus_port: int, gesture_model: Path
             wait_matched(pub)  # perception's subscription has reached this session
         rng = np.random.default_rng(0)
         rise = {"left-lab": 60.0, "right-lab": 0.0}  # only the left robot is being hugged
+        t0 = time.time()
         for k in range(1, SAMPLES + 1):
             for r in ROBOTS:
                 touch = rise[r] if k > 45 else 0.0
                 msg = ChestSample(
                     seq=k,
-                    t=time.time(),
+                    t=t0 + k / 45,  # the board's 45 Hz, sent faster: windows are in time
                     pressure_pa=101_000.0 + touch + float(rng.normal(0, 2)),
                     mic=int(rng.integers(3, 30)),
                 )
