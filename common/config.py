@@ -10,13 +10,15 @@ fails at start with a message that names the setting, where it came from and wha
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import json
 import math
 import os
 import re
 import tomllib
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -292,6 +294,49 @@ def _to_number(hint: type, raw: Any, from_text: bool, meta: Mapping[str, Any]) -
             f"{hi if hi is not None else 'inf'}"
         )
     return value
+
+
+NOT_SETTINGS = ("CONFIG", "FAULT_INJECTION")
+"""Variables of ours that are not settings: the config file's path, the test-only fault hook."""
+
+
+def unknown_variables(
+    env: Mapping[str, str], sections: Iterable[tuple[type, str]], everything: bool
+) -> list[str]:
+    """One sentence per ``HUGGIEBOT_*`` variable that no setting reads, with the nearest known
+    name: a misspelled variable is otherwise silently ignored. ``everything``: ``sections``
+    are all there are (``config show``); else only variables named after one of them are
+    judged (a service cannot tell another service's variable from a misspelling)."""
+    known = {ENV_PREFIX + n for n in NOT_SETTINGS}
+    prefixes = []
+    for cls, section in sections:
+        known |= {env_name(section, f.name) for f in dataclasses.fields(cls)}
+        if section != "bus":
+            prefixes.append(f"{ENV_PREFIX}{section.upper()}_")
+    out = []
+    for key in sorted(env):
+        if not key.startswith(ENV_PREFIX) or key in known:
+            continue
+        if not everything and not key.startswith(tuple(prefixes)):
+            continue
+        near = difflib.get_close_matches(key, sorted(known), n=1, cutoff=0.6)
+        hint = f"; did you mean {near[0]}?" if near else ""
+        out.append(f"{key} is not a setting and is ignored{hint}")
+    return out
+
+
+def toml_value(value: Any) -> str | None:
+    """A setting's value as TOML, as ``--config`` reads it back; None for an unset setting."""
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        items = [toml_value(v) for v in value]
+        return "[" + ", ".join(i for i in items if i is not None) + "]"
+    return json.dumps(str(value))
 
 
 def describe(cls: type, section: str) -> list[tuple[str, str, str, str]]:

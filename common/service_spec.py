@@ -11,12 +11,20 @@ on the bus. What follows in ``run()`` is the service's own: its shell, then ``se
 from __future__ import annotations
 
 import argparse
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 from common import logs
-from common.config import Source, load
+from common.config import (
+    BusSettings,
+    LogSettings,
+    RuntimeSettings,
+    Source,
+    load,
+    unknown_variables,
+)
 from common.options import Option, add_options, option_values
 from common.service import Service
 from common.service_settings import ServiceSettings
@@ -54,4 +62,8 @@ class ServiceSpec(Generic[S]):
         common = ServiceSettings.load(layers)
         own = self.load(args, source)
         logs.setup(self.name, common.log)
+        sections = [(BusSettings, "bus"), (RuntimeSettings, "runtime"), (LogSettings, "log")]
+        sections.append((self.settings, self.section or self.name))
+        for warning in unknown_variables(layers.env, sections, everything=False):
+            logging.getLogger(f"huggiebot.{self.name}").warning("%s", warning)
         return Service(self.name, common), own

@@ -1,5 +1,9 @@
 """``huggiebot config show``: the effective configuration and every setting.
 
+``show`` prints TOML that ``--config`` reads back (an unset setting is a comment), exits 2
+when a value is refused, and warns of any ``HUGGIEBOT_*`` variable no setting reads, naming
+the nearest one.
+
 Service sections are named by dotted path and imported only here, so ``common`` does not
 depend on any service at import time.
 """
@@ -12,7 +16,15 @@ import importlib
 import json
 import sys
 
-from common.config import BusSettings, ConfigError, Source, describe, load
+from common.config import (
+    BusSettings,
+    ConfigError,
+    Source,
+    describe,
+    load,
+    toml_value,
+    unknown_variables,
+)
 
 SECTIONS: list[tuple[str, str]] = [
     ("bus", "common.config:BusSettings"),
@@ -68,17 +80,23 @@ def run(args: argparse.Namespace, source: Source) -> int:
             for env, key, default, help_text in describe(cls, section):
                 print(f"| `{env}` | `{key}` | `{default}` | {help_text} |")
         return 0
+    for warning in unknown_variables(source.env, [(c, s) for s, c in classes], everything=True):
+        print(f"huggiebot config: warning: {warning}", file=sys.stderr)
+    errors = 0
     for section, cls in classes:
         try:
             values = dataclasses.asdict(load(cls, section, source))
         except ConfigError as exc:
-            print(f"[{section}]  # error: {exc}")
+            print(f"# [{section}] error: {exc}")
+            print(f"huggiebot config: [{section}]: {exc}", file=sys.stderr)
+            errors += 1
             continue
         print(f"[{section}]")
         for name, value in values.items():
-            print(f"{name} = {value!r}")
+            text = toml_value(value)
+            print(f"# {name} is unset" if text is None else f"{name} = {text}")
         if section == "bus":
             bus = load(BusSettings, section, source)
             print(f"# effective listen: {list(bus.listen_endpoints())}")
             print(f"# effective connect: {list(bus.connect_endpoints())}")
-    return 0
+    return 2 if errors else 0

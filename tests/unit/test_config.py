@@ -206,3 +206,57 @@ def test_a_spec_may_name_another_section() -> None:
     spec = ServiceSpec("probe-b", ProbeSettings, PROBE_OPTIONS, section="probe")
     env = {"HUGGIEBOT_PROBE_RATE_HZ": "12"}
     assert spec.load(parse(), Source(env=env)).rate_hz == 12.0
+
+
+def _show(env: dict[str, str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    from common.tools import config_show
+
+    code = config_show.run(argparse.Namespace(what="show"), Source(env=env))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_config_show_prints_toml_that_config_reads_back(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import tomllib
+
+    code, text, _ = _show({"HUGGIEBOT_ROBOT": "lab-7", "HUGGIEBOT_PERCEPTION_STEP": "5"}, capsys)
+    assert code == 0 and "None" not in text
+    doc = tomllib.loads(text)  # valid TOML: unset settings are comments, not "= None"
+    assert doc["bus"]["robot"] == "lab-7" and doc["perception"]["step"] == 5
+    path = tmp_path / "shown.toml"
+    path.write_text(text)
+    assert load(BusSettings, "bus", Source(file=path, env={})).robot == "lab-7"
+
+
+def test_config_show_exits_2_on_a_bad_value(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _show({"HUGGIEBOT_PERCEPTION_STEP": "many"}, capsys)
+    assert code == 2 and "HUGGIEBOT_PERCEPTION_STEP" in err
+
+
+def test_a_misspelled_variable_is_named_with_the_nearest_setting(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, _, err = _show({"HUGGIEBOT_PERCEPTON_MODEL": "m.onnx", "HUGGIEBOT_CONFIG": ""}, capsys)
+    assert code == 0
+    assert "HUGGIEBOT_PERCEPTON_MODEL is not a setting" in err
+    assert "did you mean HUGGIEBOT_PERCEPTION_MODEL?" in err
+    assert "HUGGIEBOT_CONFIG" not in err
+
+
+def test_a_service_warns_of_a_misspelling_in_its_own_section_only() -> None:
+    from common.config import unknown_variables
+
+    @dataclass(frozen=True)
+    class Own:
+        rate_hz: float = setting(1.0, "a rate")
+
+    env = {
+        "HUGGIEBOT_OWN_RATE_HZZ": "2",
+        "HUGGIEBOT_OTHER_THING": "1",
+        "HUGGIEBOT_OWN_RATE_HZ": "3",
+    }
+    (warning,) = unknown_variables(env, [(BusSettings, "bus"), (Own, "own")], everything=False)
+    assert "HUGGIEBOT_OWN_RATE_HZZ" in warning and "HUGGIEBOT_OWN_RATE_HZ?" in warning
+    assert len(unknown_variables(env, [(Own, "own")], everything=True)) == 2
