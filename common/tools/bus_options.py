@@ -10,17 +10,20 @@ Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 
 
 class ActionParser(argparse.ArgumentParser):
-    """The parser of one bus action: options may come anywhere after the action, between
-    its positional arguments too (``bus pub KEY --robot r2 KIND F=V``, ``bus wait a --robot
-    r2 b``). Plain argparse stops filling positionals at the first option and refuses what
-    follows; intermixed parsing takes the options out first, then the positionals."""
+    """The parser of a command or of one bus action: options may come anywhere after it,
+    between its positional arguments too (``bus pub KEY --robot r2 KIND F=V``, ``record info
+    --robot r2 FILE``). Plain argparse stops filling positionals at the first option and
+    refuses what follows; intermixed parsing takes the options out first, then the
+    positionals. A parser with actions of its own parses plainly (argparse cannot intermix
+    those), and each action's parser intermixes its own arguments."""
 
     _intermixing = False
 
     def parse_known_args(  # type: ignore[override]  # one signature for the overloads
         self, args: Sequence[str] | None = None, namespace: Any = None
     ) -> tuple[Any, list[str]]:
-        if self._intermixing:  # the intermixed parse's own passes go through here
+        has_actions = any(isinstance(a, argparse._SubParsersAction) for a in self._actions)
+        if self._intermixing or has_actions:  # the intermixed parse's own passes, or actions
             return super().parse_known_args(args, namespace)
         self._intermixing = True
         try:

@@ -444,3 +444,11 @@ def test_wait_run_with_a_routers_settings_is_a_client_of_that_router() -> None:
     assert client.listen_endpoints() == ()
     peer = BusSettings(mode="peer")
     assert as_client(peer) is peer
+
+
+def test_options_may_come_between_a_commands_positional_arguments() -> None:
+    """``record info --robot X FILE``: options anywhere among the positionals, as for bus."""
+    args = build_parser(only="record").parse_args(["record", "info", "--robot", "r2", "a.mcap"])
+    assert args.what == ["info", "a.mcap"] and args.robot == "r2"
+    args = build_parser(only="train").parse_args(["train", "--quick", "c", "--seed", "3"])
+    assert str(args.corpus) == "c" and args.seed == 3 and args.quick
