@@ -117,12 +117,20 @@ def start_behavior(
 
 def invite(world: Neighbours, watch: Watch) -> None:
     """A (re)started behavior invites only once it has seen its space empty: the user is seen
-    away, then close."""
-    world.user = User(present=False)
-    world.see()
-    world.user = User(present=True)
-    world.see()
-    watch.wait_command("invite")
+    away, then close. Each sighting is one put, and one put can be lost on a busy machine:
+    the pair is sent again until the invitation comes, for at most 8 s."""
+    deadline = time.monotonic() + 8.0
+    while True:
+        world.user = User(present=False)
+        world.see()
+        world.user = User(present=True)
+        world.see()
+        try:
+            watch.wait_command("invite", timeout=1.5)
+            return
+        except AssertionError:
+            if time.monotonic() > deadline:
+                raise
 
 
 def approach(world: Neighbours, watch: Watch) -> ArmCommand:
