@@ -40,7 +40,8 @@ from sim import dashboard, robot_processes
 from sim.chestboard import Address
 from sim.default_model import ensure_model, model_problem
 from sim.supervisor import Supervisor
-from sim.world import Pace, Story
+from sim.touch.script import ONE_GESTURE_CHOICES
+from sim.world import LEAN_BACK_CHOICES, Pace, Story
 from sim.world_shell import WorldShell
 
 log = logging.getLogger("huggiebot.sim")
@@ -68,6 +69,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--quick",
         action="store_true",
         help="a quicker world: faster walking, short gaps, short hugs (tests, demos)",
+    )
+    parser.add_argument(
+        "--hug",
+        choices=("natural", *ONE_GESTURE_CHOICES),
+        default="natural",
+        help="what every visitor's hands do in the hug: natural (a few gestures of any kind; "
+        "none with --quick), or one bout of the named gesture between holds (regrip: the "
+        "hands leave the back for a moment, which must not release); default natural",
+    )
+    parser.add_argument(
+        "--lean-back",
+        choices=LEAN_BACK_CHOICES,
+        default="sometimes",
+        help="how visitors end the hug: sometimes (about one in three lean back against the "
+        "arms), always, or never (they take their hands off the back); default sometimes",
     )
     parser.add_argument(
         "--only-chest",
@@ -238,4 +254,8 @@ def _run_world_only(
 
 
 def _story(args: argparse.Namespace) -> Story:
-    return Story(seed=args.seed, pace=Pace.quick() if args.quick else Pace())
+    if args.quick:
+        pace = Pace.quick(hug=args.hug, lean_back=args.lean_back)
+    else:
+        pace = Pace(hug=args.hug, lean_back=args.lean_back)
+    return Story(seed=args.seed, pace=pace)

@@ -34,7 +34,7 @@ from sim.camera.body import Body
 from sim.camera.visitor import Visitor
 from sim.touch.model import HugTrace, simulate_hug
 from sim.touch.person import Person, sample_person
-from sim.touch.script import natural_hug_script
+from sim.touch.script import ONE_GESTURE_CHOICES, HugScript, natural_hug_script, one_gesture_script
 
 INVITE_STOP_M = 2.5
 AT_ROBOT_M = 0.45  # the camera-to-torso distance when the torso touches the chest
@@ -42,6 +42,7 @@ GIVE_UP_INVITE_S = 40.0
 GIVE_UP_CLOSE_S = 20.0
 BETWEEN_VISITORS_S = (4.0, 10.0)
 LEAN_BACK_SHARE = 0.35
+LEAN_BACK_CHOICES = ("sometimes", "always", "never")
 LEAN_RAMP_N_PER_S = 200.0
 LEAN_MAX_N = 400.0
 TOUCH_HZ = 45.0  # the rate at which touch_sample plays a hug's samples
@@ -78,10 +79,45 @@ class Pace:
     reaction_s: tuple[float, float] = (0.5, 1.5)
     bouts: int | None = None
     """Gestures per hug (None: the touch model's natural number)."""
+    hug: str = "natural"
+    """What every visitor's hands do: ``natural`` (a few gestures, ``bouts`` of them), or one
+    bout of a named gesture between holds (``sim/touch/script.py`` ``one_gesture_script``)."""
+    lean_back: str = "sometimes"
+    """How visitors end the hug: ``sometimes`` (LEAN_BACK_SHARE of them lean back against the
+    arms), ``always``, or ``never`` (hands off the back)."""
+
+    def __post_init__(self) -> None:
+        if self.hug != "natural" and self.hug not in ONE_GESTURE_CHOICES:
+            raise ValueError(
+                f"hug: expected natural or one of {', '.join(ONE_GESTURE_CHOICES)}, "
+                f"not {self.hug!r}"
+            )
+        if self.lean_back not in LEAN_BACK_CHOICES:
+            raise ValueError(
+                f"lean_back: expected one of {', '.join(LEAN_BACK_CHOICES)}, not {self.lean_back!r}"
+            )
 
     @classmethod
-    def quick(cls) -> Pace:
-        return cls(between_visitors_s=(0.3, 0.8), walk_mps=2.2, reaction_s=(0.3, 0.6), bouts=0)
+    def quick(cls, hug: str = "natural", lean_back: str = "sometimes") -> Pace:
+        return cls(
+            between_visitors_s=(0.3, 0.8),
+            walk_mps=2.2,
+            reaction_s=(0.3, 0.6),
+            bouts=0,
+            hug=hug,
+            lean_back=lean_back,
+        )
+
+    def script(self, toucher: Person, rng: np.random.Generator) -> HugScript:
+        if self.hug == "natural":
+            return natural_hug_script(toucher, rng, self.bouts)
+        return one_gesture_script(toucher, self.hug, rng)
+
+    def leans_back(self, rng: np.random.Generator) -> bool:
+        """Whether the next visitor ends their hug by leaning back (one draw either way, so a
+        seed's visitors are the same people whatever is chosen here)."""
+        draw = bool(rng.random() < LEAN_BACK_SHARE)
+        return {"always": True, "never": False}.get(self.lean_back, draw)
 
 
 class Stage(enum.StrEnum):
@@ -159,7 +195,7 @@ class Story:
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:
         if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
             g = self.guest
-            script = natural_hug_script(g.toucher, self.rng, self.pace.bouts)
+            script = self.pace.script(g.toucher, self.rng)
             g.hug = simulate_hug(g.toucher, script, self.rng)
             g.hug_started = t
             on = np.flatnonzero(g.hug.contact)
@@ -249,7 +285,7 @@ class Story:
         body = Body(height, build=float(self.rng.uniform(0.85, 1.2)))
         toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
         visitor = Visitor(body)
-        leans_back = bool(self.rng.random() < LEAN_BACK_SHARE)
+        leans_back = self.pace.leans_back(self.rng)
         visitor.arrive(t, z=INVITE_STOP_M, speed_mps=self.pace.walk_mps)
         girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
         self.guest = Guest(self.visitors, body, girth, toucher, visitor, leans_back)

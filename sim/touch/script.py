@@ -207,6 +207,34 @@ def natural_hug_script(
     return HugScript(tuple(b.segments))
 
 
+ONE_GESTURE_CHOICES: tuple[str, ...] = ("hold", "rub", "pat", "squeeze", "regrip")
+"""What ``one_gesture_script`` can play: an instructed action, or a re-grip."""
+
+
+def one_gesture_script(person: Person, what: str, rng: np.random.Generator) -> HugScript:
+    """A short hug with one known thing in it, for end-to-end tests and demos: the baseline
+    hold, then one bout of ``what`` (hold: nothing more; regrip: the hands leave the back for a
+    moment and come back, which must not release), then holding, then hands off.
+
+    The hold after the bout is long enough for the robot's proactive answer (1.5 s of hold)."""
+    if what not in ONE_GESTURE_CHOICES:
+        raise ValueError(f"not one of {', '.join(ONE_GESTURE_CHOICES)}: {what!r}")
+    b = _Builder()
+    b.add(Action.IDLE, float(rng.uniform(0.3, 0.6)))
+    b.add(Action.HOLD, float(rng.uniform(*BASELINE_HOLD_S)))
+    if what == "regrip":
+        b.add(Action.REGRIP, float(rng.uniform(0.3, 0.6)))
+    elif what != "hold":
+        action = Action(what)
+        b.add(
+            action,
+            float(rng.uniform(2.5, 3.5)) if action.squeezes else float(rng.uniform(2.0, 3.0)),
+        )
+    b.add(Action.HOLD, float(rng.uniform(3.5, 4.5)))
+    b.add(Action.IDLE, float(rng.uniform(0.3, 0.6)))
+    return HugScript(tuple(b.segments))
+
+
 def idle_script(duration_s: float) -> HugScript:
     """Nobody touching the chamber."""
     return HugScript((Segment(Action.IDLE, duration_s),))

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
+
 from sim.touch.labels import Action, Label
-from sim.world import AT_ROBOT_M, LEAN_MAX_N, TOUCH_HZ, Stage, Story
+from sim.touch.person import sample_person
+from sim.touch.script import ONE_GESTURE_CHOICES, one_gesture_script
+from sim.world import AT_ROBOT_M, LEAN_MAX_N, TOUCH_HZ, Pace, Stage, Story
 
 
 def run_until(story: Story, stage: Stage, t: float, limit: float, step: float = 0.1) -> float:
@@ -112,3 +117,48 @@ def test_the_touch_truth_ends_when_the_visitor_leaves_mid_hug() -> None:
     assert [(c.at, c.action, c.contact) for c in changes][-1:] == [(start + 5.5, "idle", False)]
     assert all(c.at <= start + 5.5 for c in changes)
     assert story.touch_sample(start + 6.0) is None  # and the chest agrees: nothing played
+
+
+def _hugged(pace: Pace, seed: int = 5) -> Story:
+    story = Story(seed=seed, pace=pace)
+    t = run_until(story, Stage.ARRIVING, 0.0, 10.0)
+    story.heard(t, "Can I have a hug, please?")
+    t = run_until(story, Stage.AT_ROBOT, t, 60.0)
+    story.arm_event(t, "closed")
+    assert story.stage is Stage.HUGGING
+    return story
+
+
+@pytest.mark.parametrize("what", ONE_GESTURE_CHOICES)
+def test_a_one_gesture_hug_holds_its_baseline_then_does_that_one_thing(what: str) -> None:
+    script = one_gesture_script(
+        sample_person(np.random.default_rng(1)), what, np.random.default_rng(2)
+    )
+    actions = [seg.action.value for seg in script.segments]
+    assert actions[0] == "idle" and actions[-1] == "idle"
+    assert actions[1] == "hold" and script.segments[1].duration_s >= 3.4  # the 150-sample baseline
+    expected = {"hold": ["hold"], "regrip": ["hold", "regrip", "hold"]}.get(
+        what, ["hold", what, "hold"]
+    )
+    assert actions[1:-1] == expected
+    assert script.segments[-2].duration_s >= 3.5  # room for the proactive answer after 1.5 s
+
+
+def test_every_visitor_hugs_the_chosen_way_and_leans_back_as_told() -> None:
+    for lean in ("always", "never"):
+        story = _hugged(Pace.quick(hug="squeeze", lean_back=lean))
+        assert story.guest is not None and story.guest.hug is not None
+        assert any(seg.action is Action.SQUEEZE for seg in story.guest.hug.segments)
+        assert story.guest.leans_back is (lean == "always")
+        assert (story.guest.lean_at < float("inf")) is (lean == "always")
+    plain = _hugged(Pace.quick())
+    chosen = _hugged(Pace.quick(hug="rub", lean_back="never"))
+    assert plain.guest is not None and chosen.guest is not None
+    assert plain.guest.body == chosen.guest.body  # the same seed meets the same people
+
+
+def test_an_unknown_hug_or_lean_back_is_refused_with_the_choices() -> None:
+    with pytest.raises(ValueError, match="regrip"):
+        Pace(hug="tickle")
+    with pytest.raises(ValueError, match="sometimes"):
+        Pace(lean_back="maybe")
