@@ -31,6 +31,7 @@ import logging
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from common import logs
@@ -72,18 +73,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--hug",
-        choices=("natural", *ONE_GESTURE_CHOICES),
-        default="natural",
-        help="what every visitor's hands do in the hug: natural (a few gestures of any kind; "
-        "none with --quick), or one bout of the named gesture between holds (regrip: the "
-        "hands leave the back for a moment, which must not release); default natural",
+        type=choices_in_turn(("natural", *ONE_GESTURE_CHOICES)),
+        default=("natural",),
+        metavar="WHAT[,WHAT...]",
+        help="what the visitors' hands do in the hug, taken in turn: natural (a few gestures of "
+        f"any kind; none with --quick) or one of {', '.join(ONE_GESTURE_CHOICES)} (one bout of "
+        "it between holds; regrip: the hands leave the back for a moment, which must not "
+        "release); e.g. rub,pat,squeeze; default natural",
     )
     parser.add_argument(
         "--lean-back",
-        choices=LEAN_BACK_CHOICES,
-        default="sometimes",
-        help="how visitors end the hug: sometimes (about one in three lean back against the "
-        "arms), always, or never (they take their hands off the back); default sometimes",
+        type=choices_in_turn(LEAN_BACK_CHOICES),
+        default=("sometimes",),
+        metavar="WAY[,WAY...]",
+        help="how the visitors end the hug, taken in turn: sometimes (about one in three lean "
+        "back against the arms), always, or never (they take their hands off the back); "
+        "default sometimes",
     )
     parser.add_argument(
         "--only-chest",
@@ -131,6 +136,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="record the whole bus to FILE.mcap ('huggiebot record -o FILE'), started first and "
         "stopped last so the file is complete; 'huggiebot export FILE OUT/' makes it a corpus",
     )
+
+
+def choices_in_turn(choices: tuple[str, ...]) -> Callable[[str], tuple[str, ...]]:
+    """A comma-separated list of ``choices``, for options taken in turn by the visitors."""
+
+    def parse(text: str) -> tuple[str, ...]:
+        given = tuple(part.strip() for part in text.split(","))
+        wrong = [g for g in given if g not in choices]
+        if wrong or not given:
+            raise argparse.ArgumentTypeError(
+                f"expected one or more of {', '.join(choices)} separated by commas, not {text!r}"
+            )
+        return given
+
+    return parse
 
 
 def board_address(text: str) -> Address:

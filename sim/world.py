@@ -79,26 +79,30 @@ class Pace:
     reaction_s: tuple[float, float] = (0.5, 1.5)
     bouts: int | None = None
     """Gestures per hug (None: the touch model's natural number)."""
-    hug: str = "natural"
-    """What every visitor's hands do: ``natural`` (a few gestures, ``bouts`` of them), or one
-    bout of a named gesture between holds (``sim/touch/script.py`` ``one_gesture_script``)."""
-    lean_back: str = "sometimes"
-    """How visitors end the hug: ``sometimes`` (LEAN_BACK_SHARE of them lean back against the
-    arms), ``always``, or ``never`` (hands off the back)."""
+    hug: tuple[str, ...] = ("natural",)
+    """What the visitors' hands do, taken in turn (visitor 1 the first, and round again):
+    ``natural`` (a few gestures, ``bouts`` of them), or one bout of a named gesture between
+    holds (``sim/touch/script.py`` ``one_gesture_script``)."""
+    lean_back: tuple[str, ...] = ("sometimes",)
+    """How the visitors end the hug, taken in turn: ``sometimes`` (LEAN_BACK_SHARE of them lean
+    back against the arms), ``always``, or ``never`` (hands off the back)."""
 
     def __post_init__(self) -> None:
-        if self.hug != "natural" and self.hug not in ONE_GESTURE_CHOICES:
-            raise ValueError(
-                f"hug: expected natural or one of {', '.join(ONE_GESTURE_CHOICES)}, "
-                f"not {self.hug!r}"
-            )
-        if self.lean_back not in LEAN_BACK_CHOICES:
-            raise ValueError(
-                f"lean_back: expected one of {', '.join(LEAN_BACK_CHOICES)}, not {self.lean_back!r}"
-            )
+        hugs = ("natural", *ONE_GESTURE_CHOICES)
+        for name, given, choices in (
+            ("hug", self.hug, hugs),
+            ("lean_back", self.lean_back, LEAN_BACK_CHOICES),
+        ):
+            wrong = [g for g in given if g not in choices]
+            if not given or wrong:
+                raise ValueError(
+                    f"{name}: expected one or more of {', '.join(choices)}, not {wrong or given!r}"
+                )
 
     @classmethod
-    def quick(cls, hug: str = "natural", lean_back: str = "sometimes") -> Pace:
+    def quick(
+        cls, hug: tuple[str, ...] = ("natural",), lean_back: tuple[str, ...] = ("sometimes",)
+    ) -> Pace:
         return cls(
             between_visitors_s=(0.3, 0.8),
             walk_mps=2.2,
@@ -108,16 +112,19 @@ class Pace:
             lean_back=lean_back,
         )
 
-    def script(self, toucher: Person, rng: np.random.Generator) -> HugScript:
-        if self.hug == "natural":
+    def script(self, visitor: int, toucher: Person, rng: np.random.Generator) -> HugScript:
+        """Visitor number ``visitor``'s (from 1) hug."""
+        what = self.hug[(visitor - 1) % len(self.hug)]
+        if what == "natural":
             return natural_hug_script(toucher, rng, self.bouts)
-        return one_gesture_script(toucher, self.hug, rng)
+        return one_gesture_script(toucher, what, rng)
 
-    def leans_back(self, rng: np.random.Generator) -> bool:
-        """Whether the next visitor ends their hug by leaning back (one draw either way, so a
-        seed's visitors are the same people whatever is chosen here)."""
+    def leans_back(self, visitor: int, rng: np.random.Generator) -> bool:
+        """Whether visitor ``visitor`` ends their hug by leaning back (one draw either way, so
+        a seed's visitors are the same people whatever is chosen here)."""
         draw = bool(rng.random() < LEAN_BACK_SHARE)
-        return {"always": True, "never": False}.get(self.lean_back, draw)
+        way = self.lean_back[(visitor - 1) % len(self.lean_back)]
+        return {"always": True, "never": False}.get(way, draw)
 
 
 class Stage(enum.StrEnum):
@@ -195,7 +202,7 @@ class Story:
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:
         if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
             g = self.guest
-            script = self.pace.script(g.toucher, self.rng)
+            script = self.pace.script(g.number, g.toucher, self.rng)
             g.hug = simulate_hug(g.toucher, script, self.rng)
             g.hug_started = t
             on = np.flatnonzero(g.hug.contact)
@@ -285,7 +292,7 @@ class Story:
         body = Body(height, build=float(self.rng.uniform(0.85, 1.2)))
         toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
         visitor = Visitor(body)
-        leans_back = self.pace.leans_back(self.rng)
+        leans_back = self.pace.leans_back(self.visitors, self.rng)
         visitor.arrive(t, z=INVITE_STOP_M, speed_mps=self.pace.walk_mps)
         girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
         self.guest = Guest(self.visitors, body, girth, toucher, visitor, leans_back)

@@ -146,19 +146,29 @@ def test_a_one_gesture_hug_holds_its_baseline_then_does_that_one_thing(what: str
 
 def test_every_visitor_hugs_the_chosen_way_and_leans_back_as_told() -> None:
     for lean in ("always", "never"):
-        story = _hugged(Pace.quick(hug="squeeze", lean_back=lean))
+        story = _hugged(Pace.quick(hug=("squeeze",), lean_back=(lean,)))
         assert story.guest is not None and story.guest.hug is not None
         assert any(seg.action is Action.SQUEEZE for seg in story.guest.hug.segments)
         assert story.guest.leans_back is (lean == "always")
         assert (story.guest.lean_at < float("inf")) is (lean == "always")
     plain = _hugged(Pace.quick())
-    chosen = _hugged(Pace.quick(hug="rub", lean_back="never"))
+    chosen = _hugged(Pace.quick(hug=("rub",), lean_back=("never",)))
     assert plain.guest is not None and chosen.guest is not None
     assert plain.guest.body == chosen.guest.body  # the same seed meets the same people
 
 
 def test_an_unknown_hug_or_lean_back_is_refused_with_the_choices() -> None:
     with pytest.raises(ValueError, match="regrip"):
-        Pace(hug="tickle")
+        Pace(hug=("rub", "tickle"))
     with pytest.raises(ValueError, match="sometimes"):
-        Pace(lean_back="maybe")
+        Pace(lean_back=("maybe",))
+
+
+def test_the_visitors_take_the_hugs_and_the_ways_out_in_turn() -> None:
+    pace = Pace.quick(hug=("rub", "regrip"), lean_back=("never", "always"))
+    rng = np.random.default_rng(0)
+    person = sample_person(rng)
+    assert [seg.action for seg in pace.script(1, person, rng).segments][2] is Action.RUB
+    assert [seg.action for seg in pace.script(2, person, rng).segments][2] is Action.REGRIP
+    assert [seg.action for seg in pace.script(3, person, rng).segments][2] is Action.RUB
+    assert [pace.leans_back(n, rng) for n in (1, 2, 3, 4)] == [False, True, False, True]
