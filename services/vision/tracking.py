@@ -10,7 +10,10 @@ positive toward the camera. A track is *approaching* once that speed has been ab
 ``approach_speed_mps`` for ``approach_frames`` frames in a row, and stops approaching when it
 drops below ``release_speed_mps``. The regression lags the walk by about half its window, and
 the frames add 0.1-0.2 s: on the simulator a 1 m/s walk-in is flagged 0.23-0.27 s after it
-starts at 30 fps and 0.33 s at 15 fps (docs/vision.md).
+starts at 30 fps and 0.33 s at 15 fps (docs/vision.md). When frames come slower than the
+window allows (a loaded machine drops frames: 3-6 fps were seen), the slope is taken over the
+last ``SPEED_MIN_FRAMES`` frames instead, as long as they are younger than
+``SPEED_HISTORY_MAX_S``: a walk-in is then seen later, but it is seen.
 """
 
 from __future__ import annotations
@@ -18,10 +21,17 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Final
 
 from services.vision.height import HeightAverage
 from services.vision.segment import Detection
 from services.vision.settings import VisionSettings
+
+
+SPEED_MIN_FRAMES: Final = 3
+"""A slope needs at least this many frames, even when they span more than the window."""
+SPEED_HISTORY_MAX_S: Final = 1.5
+"""Frames older than this never enter the slope (a stale frame would drag it)."""
 
 
 @dataclass
@@ -114,10 +124,13 @@ class Tracker:
         tr.x_m, tr.z_m, tr.last_t, tr.detection = d.x_m, d.distance_m, t, d
         tr.heights.add(height)
         tr.history.append((t, d.x_m, d.distance_m))
-        while tr.history and tr.history[0][0] < t - s.speed_window_s:
+        while tr.history and (
+            tr.history[0][0] < t - SPEED_HISTORY_MAX_S
+            or (len(tr.history) > SPEED_MIN_FRAMES and tr.history[0][0] < t - s.speed_window_s)
+        ):
             tr.history.popleft()
         span = tr.history[-1][0] - tr.history[0][0]
-        if len(tr.history) >= 3 and span >= 0.5 * s.speed_window_s:
+        if len(tr.history) >= SPEED_MIN_FRAMES and span >= 0.5 * s.speed_window_s:
             tr.speed_mps = -_slope([(p[0], p[2]) for p in tr.history])
             tr.vx_mps = _slope([(p[0], p[1]) for p in tr.history])
         tr.approach_run = tr.approach_run + 1 if tr.speed_mps >= s.approach_speed_mps else 0

@@ -85,3 +85,16 @@ def test_personal_space_has_hysteresis() -> None:
     zs = [3.0, 2.9, 2.7, 2.59, 2.65, 2.7, 2.74, 2.76, 2.8]
     inside = [p for _, p in feed(tracker, zs, fps=2.0)]
     assert inside == [False, False, False, True, True, True, True, False, False]
+
+
+@pytest.mark.parametrize("fps", [3, 5])
+def test_a_walk_in_is_still_seen_when_a_loaded_vision_gets_few_frames(fps: int) -> None:
+    """Fewer frames than the speed window holds (a busy machine drops them): the slope falls
+    back to the last frames, so the walk is seen later but seen; standing still still is not."""
+    scenario = walk_in(1.70, start_z=2.5, wait_s=WALK_STARTS_S, speed_mps=1.0)
+    steps = run_scenario(scenario, fps, NoiseModel(), seed=fps, until_s=WALK_STARTS_S + 2.0)
+    fired = first_approach(steps)
+    assert fired is not None
+    assert WALK_STARTS_S < fired <= WALK_STARTS_S + 1.5
+    still = run_scenario(stand(1.65, 2.4, duration_s=4.0), fps, NoiseModel(), seed=1)
+    assert not any(s.obs.approaching for s in still)
