@@ -185,6 +185,7 @@ class PerceptionShell:
             "stale": ",".join(stale)[:200],
             "gaps": sum(s.stream.gaps for s in self.robots.values()),
             "refused_windows": sum(s.stream.refused for s in self.robots.values()),
+            "regrips": sum(s.stream.rejoined for s in self.robots.values()),
             "resampling": ",".join(sorted(r for r, s in self.robots.items() if s.rate_said))[:200],
             "model": self.settings.model[-200:],
         }

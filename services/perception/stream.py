@@ -13,7 +13,8 @@ median, as in the paper); from then on the latest W samples, baseline-subtracted
 out every ``step`` samples for classification, the first at once (the baseline samples are
 the first window), so the robot hears from perception as soon as the baseline is taken.
 Sequence gaps are marked on the windows that contain them, never silently bridged; a long gap
-restarts the window.
+restarts the window. Hands that leave and come back within ``rejoin_s`` (a re-grip) continue
+the same hug: its baseline and window are kept, so estimates resume at once.
 
 Two options beyond the paper (pipeline.py names the sets):
 
@@ -62,6 +63,7 @@ class StreamSettings:
     mic_smooth: int = 3
     scale_ref_pa: float = 0.0  # 0: pressure in pascal; else relative to the person's contact
     context: tuple[str, ...] = ()
+    rejoin_s: float = 1.0  # hands back within this: the same hug (a re-grip), baseline kept
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.context if c not in CONTEXT_NAMES]
@@ -113,6 +115,18 @@ class _Floor:
         return self.minima[0][1]
 
 
+@dataclass(frozen=True)
+class _Left:
+    """What a hug leaves behind when the hands come off, kept for ``rejoin_s``."""
+
+    t: float
+    baseline: tuple[float, float]
+    scale: float
+    floor: _Floor | None
+    mic_floor: float
+    window: deque[tuple[float, float, bool]]
+
+
 @dataclass
 class ChestStream:
     settings: StreamSettings = field(default_factory=StreamSettings)
@@ -132,6 +146,8 @@ class ChestStream:
     gaps: int = 0
     missing: int = 0
     refused: int = 0  # windows withheld because the board's rate is unusable
+    rejoined: int = 0  # contacts that came back within ``rejoin_s``: re-grips
+    left: _Left | None = None  # the last hug's state, while the hands may still come back
     grid: Resampler = field(init=False)
 
     def __post_init__(self) -> None:
@@ -242,6 +258,18 @@ class ChestStream:
     def _start(self, t: float, out: list[Output]) -> None:
         self.in_contact = True
         self.edge_count = 0
+        left, self.left = self.left, None
+        if left is not None and t - left.t <= self.settings.rejoin_s and left.baseline:
+            # A re-grip: the hug goes on. Taking a new baseline would leave the robot without
+            # a word from perception for 150 samples, which its staleness rule reads as a
+            # dead perception and releases: the accidental release on re-grip (paper §6).
+            self.rejoined += 1
+            self.baseline, self.scale, self.floor = left.baseline, left.scale, left.floor
+            self.mic_floor = left.mic_floor
+            self.window = left.window
+            self.since_output = self.settings.step  # classify at the next sample
+            out.append(Contact(True, t, left.baseline[0], left.baseline[1]))
+            return
         self.baseline = None
         self.baseline_buf = []
         self.scale = 1.0
@@ -255,6 +283,8 @@ class ChestStream:
     def _end(self, t: float, out: list[Output]) -> None:
         self.in_contact = False
         self.edge_count = 0
+        if self.baseline is not None:
+            self.left = _Left(t, self.baseline, self.scale, self.floor, self.mic_floor, self.window)
         self.baseline = None
-        self.window.clear()
+        self.window = deque()
         out.append(Contact(False, t))

@@ -91,3 +91,34 @@ def test_segment_labels_follow_the_overlap_threshold() -> None:
     assert "squeeze" in set(labels)  # the combined gesture counts as a squeeze
     half = label_segments(seg, [r], 0.25)
     assert (half != "hold").sum() > (labels != "hold").sum()
+
+
+def test_a_regrip_keeps_the_hug_and_the_estimates_resume_at_once() -> None:
+    """Hands off for 0.4 s and back: the same hug, its baseline kept, a window within a few
+    samples (a new 150-sample baseline would leave the robot 3.3 s without a word, which its
+    staleness rule releases on)."""
+    p = hug_signal(n=900, on=100, off=800)
+    p[400:418] -= 60  # 18 samples = 0.4 s with the hands off
+    stream = ChestStream()
+    outs = feed_all(stream, p)
+    contacts = [(i, o) for i, o in outs if isinstance(o, Contact)]
+    assert [(o.on, o.baseline_pa is not None) for _, o in contacts] == [
+        (True, False),
+        (True, True),
+        (False, False),
+        (True, True),  # back, with the first baseline: no new one is taken
+        (False, False),
+    ]
+    assert contacts[3][1].baseline_pa == contacts[1][1].baseline_pa  # type: ignore[attr-defined]
+    back = contacts[3][0]
+    first_after = min(i for i, o in outs if isinstance(o, Window) and i >= back)
+    assert first_after - back <= 1
+    assert stream.rejoined == 1
+
+
+def test_hands_back_after_longer_than_rejoin_start_a_new_hug() -> None:
+    p = hug_signal(n=1200, on=100, off=1100)
+    p[400:490] -= 60  # 2 s off: a new hug, a new baseline
+    outs = feed_all(ChestStream(), p)
+    contacts = [(o.on, o.baseline_pa is not None) for _, o in outs if isinstance(o, Contact)]
+    assert contacts[3:5] == [(True, False), (True, True)]
