@@ -27,7 +27,6 @@ from services.vision.height import HeightAverage
 from services.vision.segment import Detection
 from services.vision.settings import VisionSettings
 
-
 SPEED_MIN_FRAMES: Final = 3
 """A slope needs at least this many frames, even when they span more than the window."""
 SPEED_HISTORY_MAX_S: Final = 1.5
