@@ -7,7 +7,8 @@ listener would see it, and the visitor's stage from the story:
     55 s | visitor: hugging | robot: robot_gesture | chest 44.7 Hz | felt: rub | up: arms,...
 
 At the end: how many visitors came and how many hugs there were, where the logs are, and the
-recording, if one was made.
+recording, if one was made (the event lines and the end summary with its numbers are
+``sim/narration.py``'s).
 """
 
 from __future__ import annotations

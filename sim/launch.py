@@ -6,11 +6,24 @@ serving the arm driver keys (``huggiebot arms-sim``), and visitors who walk in, 
 hug and leave (``sim/world.py``). The real services run unchanged against it as separate
 processes: sensor, perception, vision, behavior, arms, and the face with the robot's voice
 (``huggiebot face``; ``--console`` adds the operator's web page). The launcher supervises them
-(restarting one that dies, as compose would), prints a summary line every few seconds, and
-stops everything cleanly on Ctrl-C or after ``--duration``. With ``--world-only`` it runs the
-world alone, starting no service and needing no model, for a deployment whose services run in
-their own containers: the board then serves its serial stream on TCP (``--board-listen``,
-127.0.0.1:7710 unless told), which ``huggiebot sensor --port socket://HOST:PORT`` reads.
+(restarting one that dies, as compose would), tells on the console what happens, one line per
+event that matters, prints a summary line every few seconds, and stops everything cleanly on
+Ctrl-C or after ``--duration`` with an end summary, also written as ``summary.json`` in the
+run's folder (``--runs-dir``). With ``--world-only`` it runs the world alone, starting no
+service and needing no model, for a deployment whose services run in their own containers:
+the board then serves its serial stream on TCP (``--board-listen``, 127.0.0.1:7710 unless
+told), which ``huggiebot sensor --port socket://HOST:PORT`` reads.
+
+The event lines (``sim/narration.py``): each visitor's true gesture next to what perception
+felt and what the robot did, each release with its reason and the time from the visitor's
+wish to free, each fault with its cause (an arm fault's reason, a child's exit code and log),
+invalid messages dropped. The end summary: visitors and hugs, detection per true gesture
+(lenient and strict), the robot's answers, release reasons with their median and longest
+times, faults, drops per service, the run folder. Each run keeps its logs in a folder of its
+own under ``--runs-dir``, named by its start time; the newest ``--keep-runs`` are kept.
+``--wizard`` runs the behavior in Wizard-of-Oz mode, for ``huggiebot wizard`` (or the
+console's page) to drive the simulated robot. ``--only-chest`` runs the chest alone (board,
+sensor, perception), and its visitors hug the chest on their own.
 
 On sim/truth the world says what really happens: who is there (label ``visitor``) and what
 the visitor's hands do (label ``touch``: each change stamped with its moment on the chest
@@ -20,29 +33,43 @@ as the first child and stops it last, so the file holds the whole run, finished.
 This module is the command's options and its wiring; the parts live beside it: the world's
 story (``sim/world.py``, pure) and its shell on the bus and the board (``sim/world_shell.py``),
 the robot's processes and their order (``sim/robot_processes.py``), the supervisor that
-restarts and stops them (``sim/supervisor.py``), the summary line and the end report
-(``sim/dashboard.py``), the default gesture model (``sim/default_model.py``).
+restarts and stops them (``sim/supervisor.py``), the event lines and the end summary
+(``sim/narration.py``, pure), the summary line and the end report (``sim/dashboard.py``), the
+run folders (``sim/run_folder.py``), the default gesture model (``sim/default_model.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
-import tempfile
+import threading
 import time
 from collections.abc import Callable
+from datetime import datetime
 from pathlib import Path
 
 from common import logs
 from common.config import ConfigError, Source
+from common.messages import (
+    ArmEvent,
+    BehaviorDecision,
+    BehaviorState,
+    GestureEstimate,
+    Message,
+    ServiceStatus,
+    SimTruth,
+    WizardReply,
+)
 from common.runtime import Service, ServiceSettings
-from sim import dashboard, robot_processes
+from sim import dashboard, robot_processes, run_folder
 from sim.chestboard import Address
 from sim.default_model import ensure_model, model_problem
-from sim.supervisor import Supervisor
+from sim.narration import ChildExit, Narrator, VisitorLeft, summary_lines
+from sim.supervisor import Child, Supervisor
 from sim.touch.script import ONE_GESTURE_CHOICES
-from sim.world import LEAN_BACK_CHOICES, Pace, Story
+from sim.world import LEAN_BACK_CHOICES, Pace, Stage, Story
 from sim.world_shell import WorldShell
 
 log = logging.getLogger("huggiebot.sim")
@@ -93,7 +120,32 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--only-chest",
         action="store_true",
-        help="only the chest: fake board, sensor and perception",
+        help="only the chest: fake board, sensor and perception; the visitors walk up and hug "
+        "the chest on their own (no invitation, no arms), so the event lines show what the "
+        "hands really do next to what perception felt",
+    )
+    parser.add_argument(
+        "--wizard",
+        action="store_true",
+        help="Wizard-of-Oz: the behavior answers no gesture by itself ('huggiebot behavior "
+        "--wizard'); an operator drives the simulated robot with 'huggiebot wizard' in another "
+        "terminal (same bus settings) or the console's page (--console)",
+    )
+    parser.add_argument(
+        "--runs-dir",
+        type=Path,
+        default=run_folder.default_runs_dir(),
+        metavar="DIR",
+        help="where each run's folder goes (logs, summary.json), one folder per run named by "
+        f"its start time; default {run_folder.default_runs_dir()}",
+    )
+    parser.add_argument(
+        "--keep-runs",
+        type=int,
+        default=run_folder.DEFAULT_KEEP,
+        metavar="N",
+        help="keep the newest N run folders in --runs-dir, this one included, and delete older "
+        f"ones (only folders a run made); 0 keeps all; default {run_folder.DEFAULT_KEEP}",
     )
     parser.add_argument(
         "--world-only",
@@ -170,13 +222,21 @@ def run(args: argparse.Namespace, source: Source) -> int:
     if not ensure_model(args.model) and (problem := model_problem(args.model)):
         print(f"huggiebot sim: the gesture model cannot be used: {problem}", file=sys.stderr)
         return 2
-    workdir = Path(tempfile.mkdtemp(prefix="huggiebot-sim-"))
+    if args.only_chest and args.wizard:
+        raise ConfigError("--only-chest starts no behavior, so --wizard cannot apply")
+    if args.keep_runs < 0:
+        raise ConfigError(f"--keep-runs: expected 0 (keep all) or more, not {args.keep_runs}")
+    try:
+        workdir = run_folder.create(args.runs_dir, datetime.now(), args.keep_runs)
+    except OSError as exc:
+        raise ConfigError(f"cannot make a run folder in {args.runs_dir}: {exc}") from exc
     if args.secure:
         settings = robot_processes.secure(settings, workdir / "certs")
     service = Service("sim", settings)
-    story = _story(args)
+    story = _story(args, alone=args.only_chest)
     world = WorldShell(service, story, None if listen else workdir / "huggiechest", listen)
     dash = dashboard.watch(service)
+    tell = narrate(service)
     recording = robot_processes.mcap_name(args.record) if args.record else None
     children = robot_processes.robot_children(
         settings,
@@ -187,13 +247,25 @@ def run(args: argparse.Namespace, source: Source) -> int:
         face=args.face,
         console=args.console,
         recording=recording,
+        wizard=args.wizard,
     )
-    supervisor = Supervisor(children)
+
+    def exited(child: Child, code: int, restarting: bool) -> None:
+        tell(ChildExit(time.time(), child.name, code, str(child.log_path), restarting))
+
+    supervisor = Supervisor(children, on_exit=exited)
     started = time.monotonic()
 
+    told = 0
+
     def tick() -> None:
+        nonlocal told
         now = time.monotonic()
         supervisor.watch(now)
+        with world.lock:
+            notes, told = story.log[told:], len(story.log)
+        for at, why in departures(notes):
+            tell(VisitorLeft(world.unix(at), why))
         if args.duration and now - started >= args.duration:
             service.stop()
 
@@ -201,14 +273,15 @@ def run(args: argparse.Namespace, source: Source) -> int:
         world.board.start()
         supervisor.start_rest()
         log.info(
-            "simulation up: %s; chest board on %s; logs in %s",
+            "simulation up: %s; chest board on %s; logs in %s%s",
             ", ".join(supervisor.names),
             world.board.port,
             workdir,
+            WIZARD_NOTE if args.wizard else "",
         )
 
     def summary() -> None:
-        print(dash.line(time.monotonic() - started, None if args.only_chest else story), flush=True)
+        print(dash.line(time.monotonic() - started, story), flush=True)
 
     service.on_start(start_world)
     service.every(TICK_S, tick)
@@ -220,9 +293,74 @@ def run(args: argparse.Namespace, source: Source) -> int:
     finally:
         supervisor.stop_all()
         world.board.stop()
+        end_summary(tell.narrator, workdir)
         dashboard.report_end(story, f"logs kept in {workdir}")
         if recording is not None:
             dashboard.report_recording(recording)
+
+
+WIZARD_NOTE = (
+    "; Wizard-of-Oz: the robot answers only its operator: run 'huggiebot wizard' in another "
+    "terminal with this simulation's bus settings (keys r p s S x q), or open the console's "
+    "page (--console)"
+)
+
+
+class Teller:
+    """The narration's shell: every message it hears goes to the pure ``Narrator`` (under a
+    lock: the bus calls from its own threads), and the lines it makes are printed."""
+
+    def __init__(self) -> None:
+        self.narrator = Narrator(start_t=time.time())
+        self.lock = threading.Lock()
+
+    def __call__(self, event: Message | ChildExit | VisitorLeft) -> None:
+        with self.lock:
+            lines = self.narrator.hear(event)
+        for line in lines:
+            print(line, flush=True)
+
+
+def departures(notes: list[str]) -> list[tuple[float, str]]:
+    """The story's log entries of visitors turning to leave (``  51.8 s  leaving: why``), as
+    (story time, why)."""
+    out: list[tuple[float, str]] = []
+    for note in notes:
+        at, _, rest = note.strip().partition(" s  ")
+        stage, _, why = rest.partition(": ")
+        if stage == Stage.LEAVING.value:
+            out.append((float(at), why))
+    return out
+
+
+def narrate(service: Service) -> Teller:
+    """Subscribe the narration to what it tells of."""
+    tell = Teller()
+    keys = service.keys
+    heard: list[tuple[str, type[Message]]] = [
+        (keys.sim_truth, SimTruth),
+        (keys.perception_gesture, GestureEstimate),
+        (keys.behavior_decision, BehaviorDecision),
+        (keys.behavior_state, BehaviorState),
+        (keys.arms_event, ArmEvent),
+        (keys.status("*"), ServiceStatus),
+        (keys.behavior_wizard_reply, WizardReply),
+    ]
+    for key, kind in heard:
+        service.subscribe(key, kind, lambda m, _k: tell(m))
+    return tell
+
+
+def end_summary(narrator: Narrator, folder: Path) -> None:
+    """Print the end summary and write it as ``summary.json`` in the run folder."""
+    summary = {**narrator.summary(), "run_folder": str(folder)}
+    path = folder / "summary.json"
+    try:
+        path.write_text(json.dumps(summary, indent=2) + "\n")
+    except OSError as exc:
+        log.error("cannot write %s: %s", path, exc)
+    for line in summary_lines(summary):
+        print(line, flush=True)
 
 
 def _run_world_only(
@@ -234,6 +372,7 @@ def _run_world_only(
         ("--secure", args.secure),
         ("--record", args.record),
         ("--only-chest", args.only_chest),
+        ("--wizard", args.wizard),
     )
     given = [flag for flag, on in options if on]
     if given:
@@ -273,9 +412,9 @@ def _run_world_only(
         dashboard.report_end(story, f"the chest board on {world.board.port} closed")
 
 
-def _story(args: argparse.Namespace) -> Story:
+def _story(args: argparse.Namespace, alone: bool = False) -> Story:
     if args.quick:
         pace = Pace.quick(hug=args.hug, lean_back=args.lean_back)
     else:
         pace = Pace(hug=args.hug, lean_back=args.lean_back)
-    return Story(seed=args.seed, pace=pace)
+    return Story(seed=args.seed, pace=pace, alone=alone)

@@ -38,8 +38,10 @@ def robot_children(
     face: bool,
     console: bool,
     recording: Path | None,
+    wizard: bool = False,
 ) -> list[Child]:
-    """The children in start order, each logging to ``workdir/<name>.log``."""
+    """The children in start order, each logging to ``workdir/<name>.log``; with ``wizard``
+    the behavior runs in Wizard-of-Oz mode (an operator answers, ``huggiebot wizard``)."""
     wanted = [
         ("sensor", ["sensor", "--port", board_port]),
         ("perception", ["perception", "--model", str(model)]),
@@ -49,7 +51,7 @@ def robot_children(
             ("vision", ["vision", "bus"]),
             ("arms-sim", ["arms-sim"]),
             ("arms", ["arms"]),
-            ("behavior", ["behavior"]),
+            ("behavior", ["behavior", "--wizard"] if wizard else ["behavior"]),
         ]
         pages = [("face", FACE_PORT, face), ("console", CONSOLE_PORT, console)]
         chosen: set[int] = set()  # a page does not listen yet when the next one's port is chosen

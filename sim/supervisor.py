@@ -6,13 +6,15 @@ of the robot sees it come back, as on the robot; a child marked ``restart=False`
 recorder: one run, one file) stays down and is reported once. Stopping goes in reverse start
 order, each child SIGTERM first with its own bound, then SIGKILL (``common.processes``), so
 the services that hold the arms end cleanly and the recorder, started first, hears them to
-the end.
+the end. Each exit is logged with its code and log file, and told to ``on_exit`` (the
+launcher's narration) with whether the child will be restarted.
 """
 
 from __future__ import annotations
 
 import logging
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +51,12 @@ class Child:
 class Supervisor:
     """The children in start order; ``watch`` is the restart policy, called every tick."""
 
-    def __init__(self, children: list[Child]) -> None:
+    def __init__(
+        self, children: list[Child], on_exit: Callable[[Child, int, bool], None] | None = None
+    ) -> None:
+        """``on_exit(child, code, restarting)`` hears of every exit once."""
         self.children = children
+        self.on_exit = on_exit
 
     def start(self, name: str) -> None:
         """Start one child ahead of the others (the router, the recorder)."""
@@ -72,6 +78,8 @@ class Supervisor:
                 if child.restarts == 0:  # said once; it stays down
                     child.restarts = 1
                     log.error("%s exited with code %s (log: %s)", child.name, code, child.log_path)
+                    if self.on_exit is not None:
+                        self.on_exit(child, code, False)
                 continue
             if code is not None and child.next_start == 0.0:
                 child.restarts += 1
@@ -79,6 +87,8 @@ class Supervisor:
                 log.warning(
                     "%s exited with code %s; restarting (log: %s)", child.name, code, child.log_path
                 )
+                if self.on_exit is not None:
+                    self.on_exit(child, code, True)
             if child.next_start and now >= child.next_start:
                 child.next_start = 0.0
                 child.start()

@@ -14,6 +14,11 @@ A visitor nobody invites, or whose hug never closes, gives up and leaves. About 
 in three ends the hug by leaning back against the arms instead of letting go first, the
 paper's second way out, which the arms must answer with a torque release.
 
+With ``alone`` (``huggiebot sim --only-chest``: no vision, behavior or arms) nobody invites
+and no arm closes, so the visitor walks up on their own once stopped, hugs the chest as soon
+as they stand at it (the same script: baseline hold, gestures, hands off) and leaves when
+their hands are off; nobody leans back, there are no arms to lean against.
+
 ``Pace.quick()`` keeps the story but shortens its waits (faster walking, short gaps, hugs
 without gestures of the visitor's own: the robot still answers their holds) for tests and
 demos; the robot's side is unchanged.
@@ -179,6 +184,8 @@ class Story:
     """The last touch change handed out by ``touch_changes``."""
     touch_plan: list[TouchTruth] = field(default_factory=list)
     """Touch changes still to come, in time order."""
+    alone: bool = False
+    """No robot to invite or hold them: the visitor hugs the chest on their own."""
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.seed, 7])
@@ -201,18 +208,7 @@ class Story:
 
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:
         if kind == "closed" and self.stage is Stage.AT_ROBOT and self.guest is not None:
-            g = self.guest
-            script = self.pace.script(g.number, g.toucher, self.rng)
-            g.hug = simulate_hug(g.toucher, script, self.rng)
-            g.hug_started = t
-            on = np.flatnonzero(g.hug.contact)
-            if len(on):
-                g.hands_off_at = t + (int(on[-1]) + 1) / TOUCH_HZ  # as touch_sample plays it
-            if g.leans_back:
-                g.lean_at = t + 0.6 * float(g.hug.t[-1])
-            self.hugs += 1
-            self._plan_touch(t, g)
-            self._to(t, Stage.HUGGING, "the arms closed")
+            self._begin_hug(t, self.guest, "the arms closed")
         elif kind in ("released", "at_rest") and self.stage is Stage.HUGGING:
             self.let_go = (
                 self.let_go or f"the arms opened ({kind}{': ' + reason if reason else ''})"
@@ -233,7 +229,7 @@ class Story:
             self._new_guest(t)
         elif self.stage is Stage.ARRIVING and g and g.visitor.position(t)[0] >= -0.01:
             self._to(t, Stage.WAITING, "stopped in front of the robot")
-            if self.invited:
+            if self.invited or self.alone:
                 self._approach(t)
         elif self.stage is Stage.WAITING and t - self.since > GIVE_UP_INVITE_S:
             self._leave(t, "nobody invited them")
@@ -241,10 +237,14 @@ class Story:
             self.stage is Stage.APPROACHING and g and g.visitor.position(t)[1] <= AT_ROBOT_M + 0.01
         ):
             self._to(t, Stage.AT_ROBOT, "standing at the robot")
+        elif self.stage is Stage.AT_ROBOT and self.alone and g:
+            self._begin_hug(t, g, "hands on the chest, no arms to wait for")
         elif self.stage is Stage.AT_ROBOT and t - self.since > GIVE_UP_CLOSE_S:
             self._leave(t, "the arms never closed")
         elif self.stage is Stage.HUGGING and g and g.hug is not None:
-            if t - g.hug_started > float(g.hug.t[-1]) + GIVE_UP_CLOSE_S:
+            if self.alone and t >= g.hug_started + len(g.hug.t) / TOUCH_HZ:
+                self._leave(t, "the hug is over: hands off the chest")
+            elif t - g.hug_started > float(g.hug.t[-1]) + GIVE_UP_CLOSE_S:
                 self._leave(t, "the arms did not open after the hands left")
         elif self.stage is Stage.LEAVING and g and abs(g.visitor.position(t)[0]) >= 4.4:
             self.guest = None
@@ -274,14 +274,16 @@ class Story:
         return out
 
     def touch_sample(self, t: float) -> tuple[float, int] | None:
-        """The hug's (pressure rise, mic) at ``t``; None for an untouched chamber."""
+        """The hug's (pressure rise over the untouched chamber's true pressure, mic) at ``t``;
+        None for an untouched chamber. Not the rise over the first sample, whose sensor noise
+        would shift every sample and could keep a hug's end from reading as contact off."""
         g = self.guest
         if self.stage is not Stage.HUGGING or g is None or g.hug is None:
             return None
         i = int((t - g.hug_started) * TOUCH_HZ)
         if i >= len(g.hug.t):
             return None
-        rise = float(g.hug.pressure_pa[i] - g.hug.pressure_pa[0])
+        rise = float(g.hug.pressure_pa[i] - g.hug.rest_pa)
         return rise, int(g.hug.mic[i])
 
     # helpers -----------------------------------------------------------------------------
@@ -292,7 +294,7 @@ class Story:
         body = Body(height, build=float(self.rng.uniform(0.85, 1.2)))
         toucher = sample_person(self.rng, person_id=f"V{self.visitors:02d}")
         visitor = Visitor(body)
-        leans_back = self.pace.leans_back(self.visitors, self.rng)
+        leans_back = self.pace.leans_back(self.visitors, self.rng) and not self.alone
         visitor.arrive(t, z=INVITE_STOP_M, speed_mps=self.pace.walk_mps)
         girth = float(np.clip(0.95 * body.build, 0.75, 1.25))
         self.guest = Guest(self.visitors, body, girth, toucher, visitor, leans_back)
@@ -300,6 +302,19 @@ class Story:
         self._to(
             t, Stage.ARRIVING, f"visitor {self.visitors}, {height:.2f} m tall, walks in{style}"
         )
+
+    def _begin_hug(self, t: float, g: Guest, why: str) -> None:
+        script = self.pace.script(g.number, g.toucher, self.rng)
+        g.hug = simulate_hug(g.toucher, script, self.rng)
+        g.hug_started = t
+        on = np.flatnonzero(g.hug.contact)
+        if len(on):
+            g.hands_off_at = t + (int(on[-1]) + 1) / TOUCH_HZ  # as touch_sample plays it
+        if g.leans_back:
+            g.lean_at = t + 0.6 * float(g.hug.t[-1])
+        self.hugs += 1
+        self._plan_touch(t, g)
+        self._to(t, Stage.HUGGING, why)
 
     def _plan_touch(self, t: float, g: Guest) -> None:
         """The hug's segments as changes, each at the first sample that plays it (the touch

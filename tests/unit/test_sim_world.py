@@ -172,3 +172,35 @@ def test_the_visitors_take_the_hugs_and_the_ways_out_in_turn() -> None:
     assert [seg.action for seg in pace.script(2, person, rng).segments][2] is Action.REGRIP
     assert [seg.action for seg in pace.script(3, person, rng).segments][2] is Action.RUB
     assert [pace.leans_back(n, rng) for n in (1, 2, 3, 4)] == [False, True, False, True]
+
+
+def test_alone_the_visitor_hugs_the_chest_on_their_own_and_leaves_when_done() -> None:
+    """--only-chest: nobody invites and no arm closes, yet the chest is hugged."""
+    story = Story(seed=3, pace=Pace.quick(hug=("rub",)), alone=True)
+    t = run_until(story, Stage.HUGGING, 0.0, 40.0)
+    assert story.hugs == 1 and not story.invited
+    g = story.guest
+    assert g is not None and g.hug is not None and not g.leans_back
+    assert "hands on the chest" in story.log[-1]
+    changes = []
+    while story.stage is Stage.HUGGING:
+        assert story.touch_sample(t) is not None or t >= g.hands_off_at
+        changes += story.touch_changes(t)
+        t += 1 / TOUCH_HZ
+        story.advance(t)
+    assert "the hug is over" in story.log[-1]
+    assert t >= g.hug_started + len(g.hug.t) / TOUCH_HZ
+    assert [c.action for c in changes] == ["idle", "hold", "rub", "hold", "idle"]
+    run_until(story, Stage.AWAY, t, t + 30.0)
+    run_until(story, Stage.HUGGING, t, t + 60.0)  # and the next one comes
+    assert story.hugs == 2
+
+
+def test_alone_nobody_leans_back_but_the_same_people_come() -> None:
+    with_robot = Story(seed=4, pace=Pace.quick(lean_back=("always",)))
+    alone = Story(seed=4, pace=Pace.quick(lean_back=("always",)), alone=True)
+    for story in (with_robot, alone):
+        run_until(story, Stage.ARRIVING, 0.0, 10.0)
+    assert with_robot.guest is not None and alone.guest is not None
+    assert with_robot.guest.leans_back and not alone.guest.leans_back
+    assert with_robot.guest.body == alone.guest.body
