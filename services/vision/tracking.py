@@ -31,6 +31,8 @@ SPEED_MIN_FRAMES: Final = 3
 """A slope needs at least this many frames, even when they span more than the window."""
 SPEED_HISTORY_MAX_S: Final = 1.5
 """Frames older than this never enter the slope (a stale frame would drag it)."""
+GATE_WALK_MPS: Final = 2.5
+"""A brisk walk: the gate of a track unseen for a while grows at this speed."""
 
 
 @dataclass
@@ -90,7 +92,7 @@ class Tracker:
         used_t: set[int] = set()
         used_d: set[int] = set()
         for cost, ti, di in pairs:
-            if cost > self.s.track_gate_m or ti in used_t or di in used_d:
+            if cost > self._gate(self.tracks[ti], t) or ti in used_t or di in used_d:
                 continue
             used_t.add(ti)
             used_d.add(di)
@@ -99,6 +101,12 @@ class Tracker:
             if di not in used_d:
                 self._start(t, d, heights[di])
         self.tracks = [tr for tr in self.tracks if t - tr.last_t <= self.s.track_timeout_s]
+
+    def _gate(self, tr: Track, t: float) -> float:
+        """How far from its prediction a track may be found: ``track_gate_m`` per frame, or
+        as far as a brisk walker goes since the track was last seen, when frames come slowly
+        (a loaded machine); a walk-in would otherwise break into new tracks, never approaching."""
+        return max(self.s.track_gate_m, GATE_WALK_MPS * (t - tr.last_t))
 
     def _start(self, t: float, d: Detection, height: float | None) -> None:
         tr = Track(

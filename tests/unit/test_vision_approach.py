@@ -98,3 +98,11 @@ def test_a_walk_in_is_still_seen_when_a_loaded_vision_gets_few_frames(fps: int) 
     assert WALK_STARTS_S < fired <= WALK_STARTS_S + 1.5
     still = run_scenario(stand(1.65, 2.4, duration_s=4.0), fps, NoiseModel(), seed=1)
     assert not any(s.obs.approaching for s in still)
+
+
+def test_a_brisk_walk_in_at_2_5_fps_keeps_one_track() -> None:
+    """0.8 m between frames, past the per-frame gate: the gate grows with the time unseen."""
+    scenario = walk_in(1.70, start_z=2.5, wait_s=WALK_STARTS_S, speed_mps=2.0)
+    steps = run_scenario(scenario, 2.5, NoiseModel(), seed=3, until_s=WALK_STARTS_S + 1.6)
+    assert len({s.obs.track_id for s in steps if s.obs.present}) == 1
+    assert first_approach(steps) is not None
