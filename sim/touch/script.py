@@ -223,7 +223,8 @@ def one_gesture_script(person: Person, what: str, rng: np.random.Generator) -> H
     b.add(Action.IDLE, float(rng.uniform(0.3, 0.6)))
     b.add(Action.HOLD, float(rng.uniform(*BASELINE_HOLD_S)))
     if what == "regrip":
-        b.add(Action.REGRIP, float(rng.uniform(0.2, 0.4)))  # inside the 0.5 s re-grip guard
+        # off long enough for perception to say so (0.2 s), inside the 0.5 s re-grip guard
+        b.add(Action.REGRIP, float(rng.uniform(0.35, 0.45)))
     elif what != "hold":
         action = Action(what)
         b.add(
