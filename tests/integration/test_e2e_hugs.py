@@ -16,11 +16,12 @@ Perception may miss a visitor's gesture (it is a classifier): the test then says
 warning and checks every rule that still applies. Nothing is retried: a failure is a failure.
 The seed is chosen for its scripts (sim/world.py plays the same visitors for the same seed):
 seed 4's re-grip takes the hands off for 0.36 s, long enough for perception to say contact off
-and shorter than the 0.5 s guard, as a re-grip is (the script draws 0.35-0.45 s), and its rub, pat and squeeze last 2.5-3.3 s, long enough to be
-felt. The last test stops the launcher with Ctrl-C and reads what it told: the event lines and
-the end summary (sim/narration.py) of the same run.
+and shorter than the 0.5 s guard, as a re-grip is (the script draws 0.35-0.45 s), and its rub,
+pat and squeeze last 2.5-3.3 s, long enough to be felt. The last test stops the launcher with
+Ctrl-C and reads what it told: the event lines and the end summary (sim/narration.py) of the
+same run.
 
-The cases share one simulated robot, started once; the module takes about 160 s on a 2-core
+The cases share one simulated robot, started once; the module takes about 175 s on a 2-core
 machine, nearly all of it the visitors' own time (walking up, being held, leaving). It needs the
 machine to itself: on an overloaded one vision falls behind the camera (a failure then names
 vision's frame rate).
