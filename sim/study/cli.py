@@ -33,18 +33,36 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "instructed gesture starts. OUT is a corpus (docs/corpus-format.md): "
         "'huggiebot train OUT' trains on it.",
     )
-    eli.add_argument("--users", type=int, default=32)
-    eli.add_argument("-o", "--out", type=Path, default=Path("out/elicitation"))
+    eli.add_argument(
+        "--users", type=int, default=32, help="simulated users, 16 hugs each (default 32)"
+    )
+    eli.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("out/elicitation"),
+        help="the corpus folder to write (default out/elicitation)",
+    )
     val = sub.add_parser(
         "validation",
         help="the autonomous robot's three-phase study, with its report",
         description="Phase 1 natural hugs, phase 2 one instructed gesture a hug (Latin "
         "square), phase 3 natural hugs; OUT gets report.md, report.json and the figures.",
     )
-    val.add_argument("--users", type=int, default=16)
-    val.add_argument("-o", "--out", type=Path, default=Path("out/validation"))
+    val.add_argument(
+        "--users", type=int, default=16, help="simulated participants (default 16, the paper's)"
+    )
+    val.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=Path("out/validation"),
+        help="the report's folder: report.md, report.json, figures (default out/validation)",
+    )
     for p in (eli, val):
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument(
+            "--seed", type=int, default=0, help="seed of the people and the draws (default 0)"
+        )
         p.add_argument(
             "--model",
             type=Path,
