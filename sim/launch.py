@@ -417,4 +417,4 @@ def _story(args: argparse.Namespace, alone: bool = False) -> Story:
         pace = Pace.quick(hug=args.hug, lean_back=args.lean_back)
     else:
         pace = Pace(hug=args.hug, lean_back=args.lean_back)
-    return Story(seed=args.seed, pace=pace, alone=alone)
+    return Story(seed=args.seed, pace=pace, alone=alone, wait_for_robot=not alone)

@@ -51,6 +51,7 @@ LEAN_BACK_CHOICES = ("sometimes", "always", "never")
 LEAN_RAMP_N_PER_S = 200.0
 LEAN_MAX_N = 400.0
 TOUCH_HZ = 45.0  # the rate at which touch_sample plays a hug's samples
+FIRST_VISIT_S = 2.0  # from the robot being ready to the first visitor walking in
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,11 @@ class Story:
     """Touch changes still to come, in time order."""
     alone: bool = False
     """No robot to invite or hold them: the visitor hugs the chest on their own."""
+    wait_for_robot: bool = False
+    """The first visitor comes only ``FIRST_VISIT_S`` after ``robot_up``: a behavior that
+    starts with someone already standing in front of it rightly waits for them to leave
+    before it invites anyone (it may have just let go of them), so a slow start (a loaded
+    machine, the secure bus) would otherwise cost the first visitor their hug."""
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.seed, 7])
@@ -222,10 +228,17 @@ class Story:
         if self.let_go is not None and not touching and self.stage is Stage.HUGGING:
             self._leave(t, self.let_go)
 
+    def robot_up(self, t: float) -> None:
+        """The robot says it is ready (the behavior's status): the first visitor may come."""
+        if self.wait_for_robot:
+            self.wait_for_robot = False
+            self.next_visit = max(self.next_visit, t + FIRST_VISIT_S)
+            self.log.append(f"{t:7.1f} s  the robot is ready")
+
     # time --------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
         g = self.guest
-        if self.stage is Stage.AWAY and t >= self.next_visit:
+        if self.stage is Stage.AWAY and t >= self.next_visit and not self.wait_for_robot:
             self._new_guest(t)
         elif self.stage is Stage.ARRIVING and g and g.visitor.position(t)[0] >= -0.01:
             self._to(t, Stage.WAITING, "stopped in front of the robot")

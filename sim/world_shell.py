@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from common.fields import Scalar
-from common.messages import ArmEvent, DepthFrame, SimPerson, SimTruth, Speech
+from common.messages import ArmEvent, DepthFrame, ServiceStatus, SimPerson, SimTruth, Speech
 from common.runtime import Service
 from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
@@ -74,6 +74,7 @@ class WorldShell:
         service.subscribe(keys.behavior_say, Speech, self.on_speech)
         service.subscribe(keys.arms_event, ArmEvent, self.on_arm_event)
         service.subscribe(keys.sim_truth, SimTruth, self.on_truth)
+        service.subscribe(keys.status("behavior"), ServiceStatus, self.on_behavior_status)
         service.every(0.1, self.tick)
         service.every(TOUCH_CHECK_S, self.publish_touch)
         service.thread(self.film, name="camera")
@@ -105,6 +106,11 @@ class WorldShell:
         with self.lock:
             reason = msg.detail.get("reason")
             self.story.arm_event(self.now(), msg.kind, reason if isinstance(reason, str) else "")
+
+    def on_behavior_status(self, msg: ServiceStatus, _key: str) -> None:
+        if msg.detail.get("ready") is True:
+            with self.lock:
+                self.story.robot_up(self.now())
 
     def on_truth(self, msg: SimTruth, _key: str) -> None:
         if msg.label == "arms":

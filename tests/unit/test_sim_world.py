@@ -204,3 +204,18 @@ def test_alone_nobody_leans_back_but_the_same_people_come() -> None:
     assert with_robot.guest is not None and alone.guest is not None
     assert with_robot.guest.leans_back and not alone.guest.leans_back
     assert with_robot.guest.body == alone.guest.body
+
+
+def test_the_first_visitor_comes_only_once_the_robot_is_up() -> None:
+    """A behavior that starts with someone already in front of it waits for them to leave, so
+    the world sends nobody before the robot says it is ready."""
+    story = Story(seed=0, wait_for_robot=True)
+    for k in range(300):
+        story.advance(k * 0.1)
+    assert story.stage is Stage.AWAY and story.visitors == 0
+    story.robot_up(30.0)
+    story.robot_up(31.0)  # said again every status period: once is what counts
+    story.advance(31.9)
+    assert story.visitors == 0
+    run_until(story, Stage.ARRIVING, 31.9, 32.5)
+    assert story.visitors == 1
