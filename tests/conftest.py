@@ -59,7 +59,8 @@ class SimulatedHug:
 def simulated_hug(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path) -> SimulatedHug:
     """Behavior draws with a known seed, so a replay of the recording can be held to the
     recorded decisions. The ordinary world: the visitor's own rubs, pats and squeezes, and the
-    robot's answers to them."""
+    robot's answers to them. 65 s: the first visitor walks in once the behavior is ready (on the
+    secure bus 10-20 s after the start), and the recording needs a few of the hug's decisions."""
     workdir = tmp_path_factory.mktemp("simulated-hug")
     model = gesture_model  # the sim's own training when it has none: the fresh-machine test
     recording = workdir / "hug.mcap"
@@ -70,7 +71,7 @@ def simulated_hug(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path)
             "sim",
             "--secure",
             "--duration",
-            "40",
+            "65",
             "--summary-every",
             "1",
             "--model",
