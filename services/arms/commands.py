@@ -51,6 +51,8 @@ def refusal(c: ArmController, cmd: Command) -> str | None:
         return "no joint feedback from the arm driver"
     if phase == ArmPhase.STOPPED and cmd.kind != ArmCommandKind.REST:
         return "emergency stop: send rest to re-arm"
+    if cmd.kind == ArmCommandKind.INVITE and phase == ArmPhase.CLOSING:
+        return None  # the user changed their mind before contact: back to the invitation
     if cmd.kind in APPROACH and phase in phases.HOLDING:
         return f"holding a person ({phase}): release first"
     if cmd.kind in APPROACH and phase == ArmPhase.RELEASING and len(c.motion.waypoints) > 1:
@@ -102,7 +104,12 @@ def rest(c: ArmController, cmd: Command, now: float) -> list[Event]:
 
 
 def invite(c: ArmController, cmd: Command, now: float) -> list[Event]:
+    """The invitation pose; while closing (before contact), back out to it from where the
+    arms are, as an opening does."""
     _accept(c, cmd)
+    if c.phase == ArmPhase.CLOSING:
+        c.clear_motion()
+        c.reference().reset(c.measured())
     if c.phase == ArmPhase.INVITING and not c.motion.waypoints:
         c.motion.command_id = cmd.id
         c.emit("invite_reached", cmd.id)

@@ -9,7 +9,7 @@ its own), and once feedback is good again the controller opens them and rests
     rest       -> inviting, closing, stopped, fault
     moving     -> rest, inviting, closing, stopped, fault
     inviting   -> moving, closing, releasing, stopped, fault
-    closing    -> embraced, releasing, stopped, fault
+    closing    -> embraced, inviting, releasing, stopped, fault
     embraced   -> gesture, squeezing, releasing, stopped, fault
     gesture    -> embraced, squeezing, releasing, stopped, fault
     squeezing  -> embraced, gesture, releasing, stopped, fault
@@ -17,8 +17,9 @@ its own), and once feedback is good again the controller opens them and rests
     stopped    -> moving, fault
     fault      -> rest, releasing
 
-Staying in a phase is always allowed. ``releasing`` goes on to inviting or closing only on its
-last leg, once the arms are open (``commands.refusal``).
+Staying in a phase is always allowed. ``closing`` goes back to ``inviting`` when the user
+changes their mind before contact (behavior's ``invite``). ``releasing`` goes on to inviting
+or closing only on its last leg, once the arms are open (``commands.refusal``).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ TRANSITIONS: Mapping[ArmPhase, frozenset[ArmPhase]] = {
     REST: frozenset({INVITING, CLOSING}) | _EVERYWHERE,
     MOVING: frozenset({REST, INVITING, CLOSING}) | _EVERYWHERE,
     INVITING: frozenset({MOVING, CLOSING}) | _LET_GO,
-    CLOSING: frozenset({EMBRACED}) | _LET_GO,
+    CLOSING: frozenset({EMBRACED, INVITING}) | _LET_GO,
     EMBRACED: frozenset({GESTURE, SQUEEZING}) | _LET_GO,
     GESTURE: frozenset({EMBRACED, SQUEEZING}) | _LET_GO,
     SQUEEZING: frozenset({EMBRACED, GESTURE}) | _LET_GO,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from services.arms import poses
 from services.arms.admission import MEMORY, CommandGate
+from tests.helpers.fake_arms import FakeArms, Rig
 
 NOW = 1_800_000_000.0
 
@@ -72,3 +74,30 @@ def test_release_and_estop_are_always_taken_but_the_objection_is_kept() -> None:
             v = g.check(sender, seq, t, kind, NOW)
             assert v.take and v.objection, (kind, sender, seq, t)
     assert g._seen == {("behavior", 10)}, "an objected command is not remembered as taken"
+
+
+def test_invite_while_closing_backs_out_to_the_invitation_but_not_once_closed() -> None:
+    """A user who changes their mind before contact: behavior sends ``invite`` while the arms
+    close; they open back to the hug request pose from where they are. Once closed around
+    someone only a release (always taken) lets go."""
+    rig = Rig()
+    rig.send("invite", "i1")
+    rig.run_until("invite_reached", 20)
+    rig.send("embrace", "e1", height_m=1.7)
+    rig.run(1.5)
+    assert rig.phase() == "closing" and poses.closure_deg(fake(rig).angles) > 2.0
+    got = rig.send("invite", "i2")
+    assert [e.kind for e in got] == ["accepted"] and rig.phase() == "inviting"
+    reached = rig.run_until("invite_reached", 20)
+    assert reached.command_id == "i2" and poses.is_open(fake(rig).angles)
+    assert "closed" not in rig.kinds()
+    rig.send("embrace", "e2", height_m=1.7)
+    rig.run_until("closed", 30)
+    refused = rig.send("invite", "i3")
+    assert refused[0].kind == "refused" and "holding a person" in str(refused[0].detail["reason"])
+    assert [e.kind for e in rig.send("release", "r1")][:2] == ["accepted", "released"]
+
+
+def fake(rig: Rig) -> FakeArms:
+    assert isinstance(rig.arms, FakeArms)
+    return rig.arms
