@@ -30,6 +30,12 @@ the visitor's hands do (label ``touch``: each change stamped with its moment on 
 samples' clock, and again every second). ``--record FILE`` runs ``huggiebot record -o FILE``
 as the first child and stops it last, so the file holds the whole run, finished.
 
+``--scenario FILE|FOLDER`` plays scenario files (docs/scenarios.md) instead of the drawn
+visitors: the file, or each ``*.toml`` of the folder in name order, one after another in one
+robot start. The run ends when the last one is over (or at ``--duration``); each scenario's
+expected outcome is then checked and told on the console and in ``summary.json``
+(``scenarios``), and the exit status is 1 when an expectation failed.
+
 This module is the command's options and its wiring; the parts live beside it: the world's
 story (``sim/world.py``, pure) and its shell on the bus and the board (``sim/world_shell.py``),
 the robot's processes and their order (``sim/robot_processes.py``), the supervisor that
@@ -53,6 +59,7 @@ from pathlib import Path
 from common import logs
 from common.config import ConfigError, Source
 from common.messages import (
+    ArmCommand,
     ArmEvent,
     BehaviorDecision,
     BehaviorState,
@@ -67,6 +74,8 @@ from sim import dashboard, robot_processes, run_folder
 from sim.chestboard import Address
 from sim.default_model import ensure_model, model_problem
 from sim.narration import ChildExit, Narrator, VisitorLeft, summary_lines
+from sim.scenario import ScenarioError, ScenarioSpec, load_all
+from sim.scenario.outcome import Facts, check
 from sim.supervisor import Child, Supervisor
 from sim.touch.script import ONE_GESTURE_CHOICES
 from sim.world import LEAN_BACK_CHOICES, Pace, Stage, Story
@@ -76,6 +85,9 @@ log = logging.getLogger("huggiebot.sim")
 
 WORLD_ONLY_LISTEN: Address = ("127.0.0.1", 7710)  # where --world-only serves the chest board
 TICK_S = 0.2  # how often the children and --duration are looked at
+SCENARIOS_OVER_S = 2.0
+"""After the last scenario is over, the bus this long more: the last truth and statuses."""
+SCENARIO_FAILED = 1  # the exit status when a scenario's expectation failed
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -116,6 +128,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="how the visitors end the hug, taken in turn: sometimes (about one in three lean "
         "back against the arms), always, or never (they take their hands off the back); "
         "default sometimes",
+    )
+    parser.add_argument(
+        "--scenario",
+        type=Path,
+        metavar="FILE|FOLDER",
+        help="play scenario files (docs/scenarios.md) instead of the drawn visitors: FILE, or "
+        "each *.toml of FOLDER in name order, in one robot start; the run ends when the last "
+        "is over, each expected outcome is checked (console, summary.json) and the exit "
+        "status is 1 when one failed",
     )
     parser.add_argument(
         "--only-chest",
@@ -224,6 +245,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
         return 2
     if args.only_chest and args.wizard:
         raise ConfigError("--only-chest starts no behavior, so --wizard cannot apply")
+    if args.only_chest and args.scenario:
+        raise ConfigError("--only-chest has no robot to invite or hug, so --scenario cannot apply")
     if args.keep_runs < 0:
         raise ConfigError(f"--keep-runs: expected 0 (keep all) or more, not {args.keep_runs}")
     try:
@@ -257,16 +280,23 @@ def run(args: argparse.Namespace, source: Source) -> int:
     started = time.monotonic()
 
     told = 0
+    over_at: float | None = None
 
     def tick() -> None:
-        nonlocal told
+        nonlocal told, over_at
         now = time.monotonic()
         supervisor.watch(now)
         with world.lock:
             notes, told = story.log[told:], len(story.log)
+            done = story.done
         for at, why in departures(notes):
             tell(VisitorLeft(world.unix(at), why))
+        if done and over_at is None:
+            over_at = now
+            log.info("every scenario has been played")
         if args.duration and now - started >= args.duration:
+            service.stop()
+        if over_at is not None and now - over_at >= SCENARIOS_OVER_S:
             service.stop()
 
     def start_world() -> None:
@@ -286,17 +316,19 @@ def run(args: argparse.Namespace, source: Source) -> int:
     service.on_start(start_world)
     service.every(TICK_S, tick)
     service.every(args.summary_every, summary)
+    passed = True
     try:
         supervisor.start("router")  # the launcher is a client: its router comes first
         supervisor.start("record")  # and the recorder, to hear everything from the start
-        return service.run()
+        code = service.run()
     finally:
         supervisor.stop_all()
         world.board.stop()
-        end_summary(tell.narrator, workdir)
+        passed = end_summary(tell.narrator, workdir, story.scenarios)
         dashboard.report_end(story, f"logs kept in {workdir}")
         if recording is not None:
             dashboard.report_recording(recording)
+    return code if code or passed else SCENARIO_FAILED
 
 
 WIZARD_NOTE = (
@@ -343,6 +375,7 @@ def narrate(service: Service) -> Teller:
         (keys.behavior_decision, BehaviorDecision),
         (keys.behavior_state, BehaviorState),
         (keys.arms_event, ArmEvent),
+        (keys.arms_command, ArmCommand),
         (keys.status("*"), ServiceStatus),
         (keys.behavior_wizard_reply, WizardReply),
     ]
@@ -351,9 +384,14 @@ def narrate(service: Service) -> Teller:
     return tell
 
 
-def end_summary(narrator: Narrator, folder: Path) -> None:
-    """Print the end summary and write it as ``summary.json`` in the run folder."""
+def end_summary(narrator: Narrator, folder: Path, scenarios: tuple[ScenarioSpec, ...] = ()) -> bool:
+    """Print the end summary and write it as ``summary.json`` in the run folder, with each
+    scenario's verdict; whether every scenario's expectation held."""
     summary = {**narrator.summary(), "run_folder": str(folder)}
+    facts = narrator.scenario_facts()
+    verdicts = [check(spec, facts.get(i, Facts())) for i, spec in enumerate(scenarios, 1)]
+    if verdicts:
+        summary["scenarios"] = [v.to_dict() for v in verdicts]
     path = folder / "summary.json"
     try:
         path.write_text(json.dumps(summary, indent=2) + "\n")
@@ -361,6 +399,15 @@ def end_summary(narrator: Narrator, folder: Path) -> None:
         log.error("cannot write %s: %s", path, exc)
     for line in summary_lines(summary):
         print(line, flush=True)
+    for verdict in verdicts:
+        for line in verdict.lines():
+            print(line, flush=True)
+    if verdicts:
+        failed = [v.name for v in verdicts if not v.passed]
+        held = len(verdicts) - len(failed)
+        tail = f"; failed: {', '.join(failed)}" if failed else ""
+        print(f"== scenarios: {held} of {len(verdicts)} as expected{tail}", flush=True)
+    return all(v.passed for v in verdicts)
 
 
 def _run_world_only(
@@ -413,6 +460,12 @@ def _run_world_only(
 
 
 def _story(args: argparse.Namespace, alone: bool = False) -> Story:
+    if args.scenario is not None:
+        try:
+            scenarios = load_all(args.scenario)
+        except ScenarioError as exc:
+            raise ConfigError(str(exc)) from exc
+        return Story(seed=args.seed, scenarios=scenarios, wait_for_robot=True)
     if args.quick:
         pace = Pace.quick(hug=args.hug, lean_back=args.lean_back)
     else:

@@ -28,6 +28,14 @@ answer to each operator request, WizardReply); a release is the arms' ``released
 hug, its reason the behavior's when the arms only carried out its command, and its time runs
 from the visitor's wish to the first moment no arm touches them for ``FREE_HOLD_S``.
 
+With scenario files (``huggiebot sim --scenario``) the truth also names the scenario being
+played; each embrace the behavior sends (ArmCommand ``embrace``) is told with its height next
+to who was there and how tall they truly are, and kept with the scenario's hugs and releases
+as its ``Facts`` (``scenario_facts``), which ``sim/scenario/outcome.py`` holds to the file's
+expectation::
+
+     18.4 s  embrace sent at 1.79 m (passer in front 1, walking up, truly 1.65 m)
+
 Detection, per true gesture, against the touch truth: a bout was *felt* (lenient) when a
 window ending within it, or up to ``LATE_S`` after, named it; *strict* also counts, against
 the gesture, every window that named it during a true hold (once the window lies wholly in
@@ -41,13 +49,14 @@ import bisect
 import re
 import statistics
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
 from common.messages import (
     GESTURES,
+    ArmCommand,
     ArmEvent,
     BehaviorDecision,
     BehaviorState,
@@ -58,6 +67,7 @@ from common.messages import (
     WizardReply,
 )
 from services.perception.scoring import truth_class
+from sim.scenario.outcome import Embrace, Facts, Released
 from sim.touch.labels import Action
 
 FREE_HOLD_S = 0.3
@@ -128,6 +138,8 @@ class Release:
     t: float
     wish_t: float | None
     free_t: float | None = None
+    scene: int = 0
+    """The scenario file being played (from 1; 0: the default story)."""
 
     @property
     def wish_to_free_s(self) -> float | None:
@@ -175,6 +187,13 @@ class Narrator:
     failed: set[str] = field(default_factory=set)
     status_fault: dict[str, tuple[str, float, bool]] = field(default_factory=dict)
     """Per service: the fault its status names, since when, and whether it was told."""
+    scene: int = 0
+    scene_name: str = ""
+    scene_visitor: int = 0
+    true_height_m: float | None = None
+    scenes_done: int = 0
+    scenes: dict[int, Facts] = field(default_factory=dict)
+    """Per scenario file played (from 1): what happened, for its expected outcome."""
 
     # ----------------------------------------------------------------------------- input
     def hear(self, event: Message | ChildExit | VisitorLeft) -> list[str]:
@@ -195,6 +214,8 @@ class Narrator:
                 return self._behavior(event)
             case ArmEvent():
                 return self._arm_event(event)
+            case ArmCommand():
+                return self._arm_command(event)
             case ServiceStatus():
                 return self._status(event)
             case WizardReply():
@@ -250,6 +271,60 @@ class Narrator:
             style = " (will lean back)" if self.leans_back else ""
             out.append(self._line(m.t, f"visitor {number} walks in{style}"))
         self.stage = stage
+        self._scene_truth(f)
+        return out
+
+    def _scene_truth(self, f: Mapping[str, object]) -> None:
+        scene = f.get("scene")
+        if not isinstance(scene, int) or scene <= 0:
+            return
+        self.scene, self.scene_name = scene, str(f.get("scenario", ""))
+        in_scene = f.get("scene_visitor")
+        self.scene_visitor = in_scene if isinstance(in_scene, int) else 0
+        height = f.get("height_m")
+        self.true_height_m = float(height) if isinstance(height, int | float) else None
+        done = f.get("scenes_done")
+        self.scenes_done = max(self.scenes_done, done if isinstance(done, int) else 0)
+        facts = self.scenes.setdefault(scene, Facts())
+        facts.visitors = max(facts.visitors, self.scene_visitor)
+        if self.stage == "hugging" and self.scene_visitor:
+            facts.hugged.add(self.scene_visitor)
+
+    def _arm_command(self, m: ArmCommand) -> list[str]:
+        height = m.params.get("height_m")
+        if m.kind != "embrace" or not isinstance(height, int | float):
+            return []
+        truly = f", truly {self.true_height_m:.2f} m" if self.true_height_m else ""
+        if self.scene:
+            who = f"{self.scene_name} {self.scene_visitor}" if self.scene_visitor else "nobody"
+            embrace = Embrace(
+                m.t - self.start_t,
+                float(height),
+                self.scene_visitor,
+                self.stage,
+                self.true_height_m,
+            )
+            self.scenes.setdefault(self.scene, Facts()).embraces.append(embrace)
+        else:
+            who = f"visitor {self.visitor}"
+        return [self._line(m.t, f"embrace sent at {height:.2f} m ({who}, {self.stage}{truly})")]
+
+    def scenario_facts(self) -> dict[int, Facts]:
+        """Per scenario played (from 1): its facts, releases included."""
+        out: dict[int, Facts] = {}
+        for scene, facts in self.scenes.items():
+            releases = [
+                Released(r.reason, r.by, r.wish_to_free_s if r.free_t is not None else None)
+                for r in self.releases
+                if r.scene == scene
+            ]
+            out[scene] = Facts(
+                facts.visitors,
+                set(facts.hugged),
+                list(facts.embraces),
+                releases,
+                finished=scene <= self.scenes_done,
+            )
         return out
 
     def _arms_truth(self, m: SimTruth) -> list[str]:
@@ -337,9 +412,11 @@ class Narrator:
             arms_reason = str(d.get("reason", ""))
             if arms_reason == "command":
                 reason = str(d.get("asked") or self.behavior_reason or "command")
-                rel = Release(self.hug, reason, "behavior", m.t, self.wish_t)
+                rel = Release(self.hug, reason, "behavior", m.t, self.wish_t, scene=self.scene)
             else:
-                rel = Release(self.hug, arms_reason or "?", "arms", m.t, self.wish_t)
+                rel = Release(
+                    self.hug, arms_reason or "?", "arms", m.t, self.wish_t, scene=self.scene
+                )
             self.pending = rel
             self.releases.append(rel)
             return []

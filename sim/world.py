@@ -26,20 +26,39 @@ demos; the robot's side is unchanged.
 What the visitor's hands really do is told as ``TouchTruth`` changes (``touch_changes``):
 planned when the arms close, from the hug's script, on the 45 Hz grid on which
 ``touch_sample`` plays it, so a change's time is the moment the chest feels its first sample.
+
+With ``scenarios`` (``huggiebot sim --scenario``: files read by ``sim/scenario``) the visitors
+are the files' own, in order, one scenario after another: each visitor walks their file's path,
+answers the invitation as the file says (accepts, hesitates, walks away, takes one step, or
+walks up without waiting), hugs as it says and ends the hug as it says; the file's other
+people (passers-by, bystanders) walk their paths in view of the camera, each from the moment
+their visitor walks in. A scenario ends when its last visitor is gone (its ``limit_s`` sends a
+visitor still waiting or walking away); ``done`` says every scenario has been played.
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from sim.camera.body import Body
+from sim.camera.scenario import Path
+from sim.camera.scenario import Person as Walker
 from sim.camera.visitor import Visitor
+from sim.scenario.model import Acceptance, Ending, ScenarioSpec, VisitorSpec
+from sim.touch.labels import Action
 from sim.touch.model import HugTrace, simulate_hug
-from sim.touch.person import Person, sample_person
-from sim.touch.script import ONE_GESTURE_CHOICES, HugScript, natural_hug_script, one_gesture_script
+from sim.touch.person import Person, Style, sample_person
+from sim.touch.script import (
+    ONE_GESTURE_CHOICES,
+    HugScript,
+    Segment,
+    natural_hug_script,
+    one_gesture_script,
+)
 
 INVITE_STOP_M = 2.5
 AT_ROBOT_M = 0.45  # the camera-to-torso distance when the torso touches the chest
@@ -52,6 +71,11 @@ LEAN_RAMP_N_PER_S = 200.0
 LEAN_MAX_N = 400.0
 TOUCH_HZ = 45.0  # the rate at which touch_sample plays a hug's samples
 FIRST_VISIT_S = 2.0  # from the robot being ready to the first visitor walking in
+BETWEEN_SCENARIOS_S = 6.0
+"""From one scenario's last visitor gone to the next one's first walking in: the behavior
+waits for the space in front of it to be clear before it invites anyone again."""
+BETWEEN_SCENE_VISITORS_S = 3.0  # from one visitor of a scenario gone to the next walking in
+HANDS_IDLE_S = 0.4  # a timeline hug's moment before the hands land and after they leave
 
 
 @dataclass(frozen=True)
@@ -157,6 +181,14 @@ class Guest:
     hug_started: float = 0.0
     lean_at: float = float("inf")
     hands_off_at: float = float("inf")
+    spec: VisitorSpec | None = None
+    """The scenario file's visitor (None: the default story's drawn visitor)."""
+    in_scene: int = 0
+    """Their number in their scenario (from 1)."""
+    arrived_at: float = 0.0
+    """When the scenario visitor's path ends."""
+    responded: bool = False
+    """They answered the invitation by not walking up (a step, ignoring it)."""
 
     @property
     def wish_at(self) -> float:
@@ -187,6 +219,17 @@ class Story:
     """Touch changes still to come, in time order."""
     alone: bool = False
     """No robot to invite or hold them: the visitor hugs the chest on their own."""
+    scenarios: tuple[ScenarioSpec, ...] = ()
+    """The files' visitors instead of drawn ones (the module's docstring)."""
+    scene: int = -1
+    """The scenario being played (index into ``scenarios``), -1 before the first."""
+    scene_entered: int = 0
+    """How many of the current scenario's visitors have walked in."""
+    scene_started: float = 0.0
+    scenes_done: int = 0
+    others: tuple[Walker, ...] = ()
+    """The current scenario's other people, on their paths in story time."""
+    done: bool = False
     wait_for_robot: bool = False
     """The first visitor comes only ``FIRST_VISIT_S`` after ``robot_up``: a behavior that
     starts with someone already standing in front of it rightly waits for them to leave
@@ -203,13 +246,40 @@ class Story:
             self.invited = True
             self.log.append(f"{t:7.1f} s  heard {text!r}")
             if self.stage is Stage.WAITING:
-                self._approach(t)
+                self._respond(t)
 
-    def _approach(self, t: float) -> None:
-        assert self.guest is not None
-        reaction = float(self.rng.uniform(*self.pace.reaction_s))
-        speed = float(self.rng.uniform(0.8, 1.1)) * self.pace.walk_mps
-        self.guest.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
+    def _respond(self, t: float) -> None:
+        """The visitor answers the invitation (a scenario's visitor as their file says)."""
+        g = self.guest
+        assert g is not None
+        spec = g.spec
+        if spec is None or spec.accept is Acceptance.ACCEPT:
+            self._approach(t)
+        elif spec.accept is Acceptance.HESITATE:
+            self._approach(t, reaction=spec.hesitate_s)
+        elif spec.accept is Acceptance.WALK_AWAY:
+            g.visitor.leave(t + spec.reaction_s, speed_mps=spec.leave_speed_mps)
+            self._to(t, Stage.LEAVING, "walks away from the invitation")
+        elif spec.accept is Acceptance.STEP and not g.responded:
+            g.responded = True
+            _, z = g.visitor.position(t)
+            stop = max(z - spec.step_m, AT_ROBOT_M + 0.2)
+            g.visitor.walk_in(t + spec.reaction_s, stop_z=stop, speed_mps=spec.approach_speed_mps)
+            self.log.append(f"{t:7.1f} s  takes one {spec.step_m:.2f} m step and stops")
+        elif spec.accept is Acceptance.IGNORE and not g.responded:
+            g.responded = True
+            self.log.append(f"{t:7.1f} s  does not answer the invitation")
+
+    def _approach(self, t: float, reaction: float | None = None) -> None:
+        g = self.guest
+        assert g is not None
+        if g.spec is not None:
+            reaction = g.spec.reaction_s if reaction is None else reaction
+            speed = g.spec.approach_speed_mps
+        else:
+            reaction = float(self.rng.uniform(*self.pace.reaction_s))
+            speed = float(self.rng.uniform(0.8, 1.1)) * self.pace.walk_mps
+        g.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
         self._to(t, Stage.APPROACHING, f"accepts the invitation after {reaction:.1f} s")
 
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:
@@ -237,6 +307,8 @@ class Story:
 
     # time --------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
+        if self.scenarios and self._advance_scene(t):
+            return
         g = self.guest
         if self.stage is Stage.AWAY and t >= self.next_visit and not self.wait_for_robot:
             self._new_guest(t)
@@ -261,8 +333,91 @@ class Story:
                 self._leave(t, "the arms did not open after the hands left")
         elif self.stage is Stage.LEAVING and g and abs(g.visitor.position(t)[0]) >= 4.4:
             self.guest = None
-            self.next_visit = t + float(self.rng.uniform(*self.pace.between_visitors_s))
+            if self.scenarios:
+                self.next_visit = t + BETWEEN_SCENE_VISITORS_S
+            else:
+                self.next_visit = t + float(self.rng.uniform(*self.pace.between_visitors_s))
             self._to(t, Stage.AWAY, "gone")
+
+    def _advance_scene(self, t: float) -> bool:
+        """The scenario's own steps (True: this tick is done); the rest is the story's."""
+        if self.done:
+            return True
+        g = self.guest
+        spec = self.scenarios[self.scene] if self.scene >= 0 else None
+        waiting = (Stage.ARRIVING, Stage.WAITING, Stage.APPROACHING, Stage.AT_ROBOT)
+        if spec and self.stage in waiting and t - self.scene_started > spec.limit_s:
+            self._leave(t, "the scenario's time is up")
+            return True
+        if self.stage is Stage.AWAY:
+            if self.wait_for_robot or t < self.next_visit:
+                return True
+            if spec is not None and self.scene_entered < len(spec.visitors):
+                self._new_scene_guest(t, spec)
+                return True
+            if spec is not None:
+                self.scenes_done += 1
+                self.others = ()
+                self.log.append(f"{t:7.1f} s  scenario {spec.name!r} is over")
+            if self.scene + 1 >= len(self.scenarios):
+                self.done = True
+                self.log.append(f"{t:7.1f} s  every scenario has been played")
+                return True
+            self.scene += 1
+            self.scene_entered = 0
+            self.scene_started = t
+            next_spec = self.scenarios[self.scene]
+            self.rng = np.random.default_rng([next_spec.seed, 7])
+            self.log.append(f"{t:7.1f} s  scenario {next_spec.name!r} begins")
+            self._new_scene_guest(t, next_spec)
+            return True
+        if self.stage is Stage.ARRIVING and g is not None and g.spec is not None:
+            if t >= g.arrived_at:
+                self._to(t, Stage.WAITING, "stopped where their path ends")
+                if g.spec.accept is Acceptance.WALK_UP:
+                    self._approach(t, reaction=0.0)
+                elif self.invited:
+                    self._respond(t)
+            return True
+        if self.stage is Stage.WAITING and g is not None and g.spec is not None:
+            if t - self.since > g.spec.give_up_s:
+                self._leave(t, "gave up waiting (nobody invited them, or they did not want to)")
+            return True
+        return False
+
+    def _new_scene_guest(self, t: float, spec: ScenarioSpec) -> None:
+        v = spec.visitors[self.scene_entered]
+        self.scene_entered += 1
+        self.visitors += 1
+        self.invited = False
+        body = Body(v.height_m, build=v.build)
+        style = Style(v.touch_style) if v.touch_style else None
+        toucher = sample_person(self.rng, style=style, person_id=f"V{self.visitors:02d}")
+        knobs: dict[str, Any] = {
+            k: (bool(x) if isinstance(getattr(toucher, k), bool) else x) for k, x in v.touch
+        }
+        toucher = replace(toucher, **knobs)
+        timed = v.walk.timed(t)
+        visitor = Visitor(body, start=(timed[0][1], timed[0][2]))
+        visitor.waypoints = [w for w in visitor.waypoints if w[0] < timed[0][0]] + list(timed)
+        leans = v.end is Ending.LEAN_BACK
+        guest = Guest(self.visitors, body, v.girth_m, toucher, visitor, leans, spec=v)
+        guest.in_scene = self.scene_entered
+        guest.arrived_at = timed[-1][0]
+        self.guest = guest
+        walkers = [
+            Walker(Body(o.height_m, o.build), Path(o.walk.timed(t)), gait_offset=1.3 * (i + 1))
+            for i, o in enumerate(spec.others)
+            if o.with_visitor == self.scene_entered
+        ]
+        self.others = (*self.others, *walkers)
+        self._to(
+            t,
+            Stage.ARRIVING,
+            f"visitor {self.visitors} ({spec.name} {guest.in_scene}), {v.height_m:.2f} m tall, "
+            f"walks in; will {v.accept.value.replace('_', ' ')}, end the hug by "
+            f"{v.end.value.replace('_', ' ')}",
+        )
 
     # outputs -----------------------------------------------------------------------------
     @property
@@ -274,6 +429,9 @@ class Story:
         g = self.guest
         if self.stage is not Stage.HUGGING or g is None or t < g.lean_at or self.let_go:
             return 0.0  # once the arms give, they stop pushing and step back
+        if g.spec is not None:
+            lean = g.spec.lean
+            return min(lean.max_n, lean.ramp_n_per_s * (t - g.lean_at))
         return min(LEAN_MAX_N, LEAN_RAMP_N_PER_S * (t - g.lean_at))
 
     def touch_changes(self, t: float) -> list[TouchTruth]:
@@ -317,17 +475,30 @@ class Story:
         )
 
     def _begin_hug(self, t: float, g: Guest, why: str) -> None:
-        script = self.pace.script(g.number, g.toucher, self.rng)
+        script = self._script(g)
         g.hug = simulate_hug(g.toucher, script, self.rng)
         g.hug_started = t
         on = np.flatnonzero(g.hug.contact)
         if len(on):
             g.hands_off_at = t + (int(on[-1]) + 1) / TOUCH_HZ  # as touch_sample plays it
         if g.leans_back:
-            g.lean_at = t + 0.6 * float(g.hug.t[-1])
+            after = g.spec.lean.after_s if g.spec is not None else None
+            g.lean_at = t + (0.6 * float(g.hug.t[-1]) if after is None else after)
         self.hugs += 1
         self._plan_touch(t, g)
         self._to(t, Stage.HUGGING, why)
+
+    def _script(self, g: Guest) -> HugScript:
+        spec = g.spec
+        if spec is None:
+            return self.pace.script(g.number, g.toucher, self.rng)
+        if spec.hug == "natural":
+            script = natural_hug_script(g.toucher, self.rng)
+        elif isinstance(spec.hug, str):
+            script = one_gesture_script(g.toucher, spec.hug, self.rng)
+        else:
+            script = timeline_script(spec.hug)
+        return fit_script(script, spec.after_s) if spec.end is Ending.AFTER else script
 
     def _plan_touch(self, t: float, g: Guest) -> None:
         """The hug's segments as changes, each at the first sample that plays it (the touch
@@ -369,3 +540,26 @@ class Story:
         self.stage = stage
         self.since = t
         self.log.append(f"{t:7.1f} s  {stage.value}: {why}")
+
+
+def timeline_script(timeline: tuple[tuple[str, float], ...]) -> HugScript:
+    """A scenario's timeline of (action, seconds), between a moment of no touch either side."""
+    steps = [Segment(Action(action), seconds) for action, seconds in timeline]
+    idle = Segment(Action.IDLE, HANDS_IDLE_S)
+    return HugScript((idle, *steps, idle))
+
+
+def fit_script(script: HugScript, hands_off_s: float) -> HugScript:
+    """The script cut, or held longer, so that the hands leave ``hands_off_s`` into it."""
+    kept: list[Segment] = []
+    now = 0.0
+    for seg in script.segments:
+        if now >= hands_off_s:
+            break
+        if seg.action is Action.IDLE and kept:
+            continue  # the script's own end: held on below
+        kept.append(replace(seg, duration_s=min(seg.duration_s, hands_off_s - now)))
+        now += kept[-1].duration_s
+    if now < hands_off_s:
+        kept.append(Segment(Action.HOLD, hands_off_s - now))
+    return HugScript((*kept, Segment(Action.IDLE, HANDS_IDLE_S)))

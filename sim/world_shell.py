@@ -7,10 +7,13 @@ events and the arm simulator's contacts, and turns its decisions into
 
 - the chest: the fake chest board's signal (the hug's pressure and microphone samples on the
   room's resting pressure, with the sensor's noise), on a pty or on TCP;
-- the camera: depth frames of the visitor's walk on camera/depth, at ``CAMERA_HZ``;
+- the camera: depth frames of the visitor's walk (and of a scenario's other people) on
+  camera/depth, at ``CAMERA_HZ``;
 - the torso: SimPerson on sim/person, for the arm simulator to hug;
 - the truth: SimTruth on sim/truth, label ``visitor`` (who is there, when they want out) and
-  label ``touch`` (what the hands do, each change stamped on the chest samples' clock).
+  label ``touch`` (what the hands do, each change stamped on the chest samples' clock); with
+  scenario files, the visitor's truth also names the scenario, the visitor's number in it,
+  their true height and how many scenarios are over.
 
 Both ``huggiebot sim`` and ``huggiebot sim --world-only`` run it. The arms are not part of it:
 ``sim/arms/world.py``'s ``ArmsWorld`` is their physics, run by ``huggiebot arms-sim``, which
@@ -63,7 +66,7 @@ class WorldShell:
             seed=story.seed,
             start_time=time.time(),
         )
-        self._shown: tuple[int, int] = (-1, -1)
+        self._shown: tuple[int, ...] = (-1, -1)
         self._logged = 0
         self._touch_sent = -float("inf")  # monotonic time of the last touch truth
         self._touch_since = time.time()  # Unix time of the current touch state's change
@@ -131,12 +134,17 @@ class WorldShell:
             path_version = (
                 guest.number if guest else -1,
                 len(guest.visitor.waypoints) if guest else 0,
+                len(self.story.others),
+                self.story.scene,
             )
             visitor = self._visitor_truth()
             if path_version != self._shown:
                 self._shown = path_version
-                self.camera.scenario = (
-                    guest.visitor.scenario() if guest else Scenario("nobody", (), float("inf"))
+                people = (guest.visitor.person(),) if guest else ()
+                self.camera.scenario = Scenario(
+                    "visitor" if guest else "nobody",
+                    (*people, *self.story.others),
+                    float("inf"),
                 )
         self.person.put(
             SimPerson(
@@ -186,6 +194,22 @@ class WorldShell:
             "hugs": story.hugs,
             "leans_back": bool(guest and guest.leans_back),
             "wish_t": time.time() + wish - self.now() if wish != float("inf") else None,
+            **self._scenario_truth(),
+        }
+
+    def _scenario_truth(self) -> dict[str, Scalar]:
+        """Which scenario file is being played (none: the default story's fields only)."""
+        story, guest = self.story, self.story.guest
+        if not story.scenarios:
+            return {}
+        spec = story.scenarios[story.scene] if story.scene >= 0 else None
+        return {
+            "scenario": spec.name if spec else "",
+            "scene": story.scene + 1,
+            "scene_visitor": guest.in_scene if guest else 0,
+            "height_m": guest.body.height_m if guest else None,
+            "scenes_done": story.scenes_done,
+            "done": story.done,
         }
 
     def film(self, stop: threading.Event) -> None:
