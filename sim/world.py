@@ -279,7 +279,10 @@ class Story:
         else:
             reaction = float(self.rng.uniform(*self.pace.reaction_s))
             speed = float(self.rng.uniform(0.8, 1.1)) * self.pace.walk_mps
-        g.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
+        if g.spec is not None:  # straight to the robot, from wherever they stand
+            g.visitor.move_to(t + reaction, 0.0, AT_ROBOT_M, speed_mps=speed)
+        else:
+            g.visitor.walk_in(t + reaction, stop_z=AT_ROBOT_M, speed_mps=speed)
         self._to(t, Stage.APPROACHING, f"accepts the invitation after {reaction:.1f} s")
 
     def arm_event(self, t: float, kind: str, reason: str = "") -> None:

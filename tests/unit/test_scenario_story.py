@@ -149,3 +149,26 @@ def test_without_scenarios_the_drawn_story_is_unchanged() -> None:
     story.advance(2.5)
     assert story.stage is Stage.ARRIVING and story.guest is not None
     assert story.guest.spec is None and not story.done
+
+
+def test_every_shipped_scenario_plays_to_its_end_with_an_obliging_robot() -> None:
+    from pathlib import Path
+
+    from sim.scenario import load_all
+
+    specs = load_all(Path(__file__).parents[2] / "scenarios")
+    assert len(specs) >= 10
+    story = Story(scenarios=specs)
+    t = 0.0
+    while t < 3600 and not story.done:
+        story.advance(t)
+        if story.stage is Stage.WAITING:
+            story.heard(t, INVITE)
+        if story.stage is Stage.AT_ROBOT:
+            story.arm_event(t, "closed")
+        if story.stage is Stage.HUGGING and story.guest and t > story.guest.wish_at + 0.5:
+            story.arm_event(t, "released", "contact_off")
+        t = round(t + 0.1, 3)
+    assert story.done and story.scenes_done == len(specs)
+    hugged = sum(s.expect.hugged is True for s in specs)
+    assert story.hugs == hugged
