@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from common.messages import DepthFrame, UserObservation
 from services.vision.height import height_of
+from services.vision.occlusion import sights
 from services.vision.ordering import FrameOrder, Verdict
 from services.vision.segment import Detection, Intrinsics, Segmenter
 from services.vision.settings import VisionSettings
@@ -141,7 +142,8 @@ class VisionCore:
             height_of(d, k, s.camera_height_m, s.alpha, s.head_depth_offset_m)
             for d in seg.detections
         )
-        self.tracker.update(frame.t, seg.detections, list(heights))
+        seen = sights(seg.detections, k.width, 2 * s.downsample)
+        self.tracker.update(frame.t, seg.detections, list(heights), seen)
         chosen = attend(self.tracker.tracks, self.attended, s)
         self.attended = chosen.id if chosen is not None else None
         return FrameResult(

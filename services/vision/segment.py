@@ -57,6 +57,7 @@ class Detection:
     crown_row: int | None  # first image row of the head; None when cut by the top edge
     head_depth_m: float | None  # median depth of the visible head
     pixels: int  # coarse pixels in the blob
+    width_m: float = 0.0  # the blob's width at its depth (0: not measured)
 
     @property
     def centre_col(self) -> float:
@@ -176,6 +177,7 @@ class Segmenter:
             crown_row=crown,
             head_depth_m=head_depth,
             pixels=area,
+            width_m=width_m,
         )
 
     def _torso_depth(

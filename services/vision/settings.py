@@ -54,8 +54,24 @@ class VisionSettings:
     track_gate_m: float = setting(0.6, "farthest a person moves between frames", lo=0.05)
     track_timeout_s: float = setting(0.6, "a track unseen this long is gone", lo=0.0)
     confirm_frames: int = setting(2, "frames before a new track counts", lo=1)
+    paper_mode: bool = setting(
+        False,
+        "v3.0's rules, for comparison: attention within central_half_width_m of the axis, "
+        "approaching = speed above approach_speed_mps for approach_frames frames, no passer or "
+        "occlusion rules",
+    )
     central_half_width_m: float = setting(
-        1.0, "attend only to people within this of the optical axis", lo=0.0
+        1.0, "paper_mode: attend only to people within this of the optical axis", lo=0.0
+    )
+    attention_half_angle_deg: float = setting(
+        35.0,
+        "attend to people within this angle of the optical axis (the image's half-width is "
+        "44.5°; 30° at 2.5 m is inside)",
+        lo=0.0,
+        hi=89.0,
+    )
+    attention_min_half_width_m: float = setting(
+        0.3, "the attention cone is never narrower than this either side of the axis", lo=0.0
     )
     switch_margin_m: float = setting(
         0.5, "another person must be this much closer to take attention", lo=0.0
@@ -63,11 +79,30 @@ class VisionSettings:
     passing_speed_mps: float = setting(
         0.5, "someone crossing sideways faster than this cannot take attention", lo=0.0
     )
+    passer_ratio: float = setting(
+        2.0,
+        "sideways speed above this many times the speed toward the camera (and above "
+        "passing_speed_mps) is a passer-by: never approaching, never taking attention",
+        lo=0.0,
+    )
     # approach and personal space
     speed_window_s: float = setting(0.25, "speed = slope of distance over this window", lo=0.02)
-    approach_speed_mps: float = setting(0.3, "coming closer faster than this is approaching")
-    approach_frames: int = setting(3, "for this many frames in a row", lo=1)
-    release_speed_mps: float = setting(0.12, "approaching ends below this speed")
+    approach_fall_m: float = setting(
+        0.25,
+        "approaching = distance fallen by this over approach_window_s, still coming closer "
+        "(more than one step, so a step and standing sway are not an approach)",
+        lo=0.0,
+    )
+    approach_window_s: float = setting(
+        1.5, "the window of approach_fall_m (a 0.2 m/s walker falls 0.3 m in it)", lo=0.1
+    )
+    approach_speed_mps: float = setting(
+        0.3, "paper_mode: coming closer faster than this is approaching"
+    )
+    approach_frames: int = setting(3, "paper_mode: for this many frames in a row", lo=1)
+    release_speed_mps: float = setting(
+        0.12, "approaching ends below this speed (and needs at least it)"
+    )
     personal_space_m: float = setting(2.6, "closer than this is in the robot's personal space")
     personal_space_hysteresis_m: float = setting(0.15, "leaves it only beyond this much more")
     # the preview for viewers
@@ -103,6 +138,8 @@ OPTIONS = (
     Option("--preview-hz", "preview_hz", "preview images per second"),
     Option("--personal-space", "personal_space_m", "metres"),
     Option("--camera-height", "camera_height_m", "h_c, metres"),
-    Option("--approach-speed", "approach_speed_mps", "m/s"),
+    Option("--approach-speed", "approach_speed_mps", "m/s (paper mode)"),
+    Option("--approach-fall", "approach_fall_m", "metres fallen over approach_window_s"),
+    Option("--paper-mode", "paper_mode", "v3.0's attention and approach rules", const="true"),
     Option("--max-depth", "max_depth_m", "metres"),
 )

@@ -51,7 +51,9 @@ def test_a_passer_by_crossing_in_front_does_not_take_the_users_place() -> None:
 
 def track(id: int, x: float, z: float, hits: int = 5, vx: float = 0.0) -> Track:
     d = Detection((0, 0, 10, 10), z, x, None, None, 100)
-    return Track(id, x, z, 0.0, 0.0, HeightAverage(5), d, hits=hits, vx_mps=vx)
+    return Track(
+        id, x, z, 0.0, 0.0, HeightAverage(5), d, hits=hits, vx_mps=vx, velocity_known=hits >= 3
+    )
 
 
 def test_attention_goes_to_the_closest_confirmed_person_near_the_axis() -> None:
