@@ -9,7 +9,8 @@ INVITE = "Can I have a hug, please?"
 
 
 def spec(visitor: str = "", others: str = "", name: str = "s") -> str:
-    return f'[scenario]\nname = "{name}"\nlimit_s = 60\n[[visitor]]\nheight_m = 1.65\n{visitor}\n{others}'
+    head = f'[scenario]\nname = "{name}"\nlimit_s = 60\n'
+    return f"{head}[[visitor]]\nheight_m = 1.65\n{visitor}\n{others}"
 
 
 def play(story: Story, until: float, invite_at: float | None = None, close_at_robot: bool = True):
