@@ -23,12 +23,14 @@ import pytest
 from sim.scenario import load_all
 from tests.helpers.procs import free_port, loopback_env, processes
 
-pytestmark = pytest.mark.integration
-
 FOLDER = Path(__file__).parents[2] / "scenarios"
 SPECS = load_all(FOLDER)
 START_UP_S = 120.0  # every service ready, on a loaded machine
 PER_SCENARIO_S = 150.0  # a scenario's limit is at most this (the files say 60-100 s)
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.timeout(START_UP_S + PER_SCENARIO_S * len(SPECS) + 120),
+]
 
 
 @dataclass
