@@ -92,3 +92,38 @@ def test_a_run_cut_short_fails() -> None:
     verdict = check(parse(PASSER, "p.toml"), Facts(visitors=1))
     assert failed(verdict.checks) == ["ran to its end"]
     assert verdict.to_dict()["passed"] is False
+
+
+def test_the_narration_gathers_each_scenarios_facts_from_the_bus() -> None:
+    from common.messages import ArmCommand, ArmEvent, SimTruth
+    from sim.narration import Narrator
+
+    n = Narrator(start_t=1000.0)
+
+    def truth(t: float, stage: str, scene: int, done: int = 0) -> SimTruth:
+        fields = {
+            "visitor": scene,
+            "stage": stage,
+            "hugs": 0,
+            "scenario": f"s{scene}",
+            "scene": scene,
+            "scene_visitor": 1,
+            "height_m": 1.65,
+            "scenes_done": done,
+        }
+        return SimTruth(seq=int(t), t=t, label="visitor", fields=fields)
+
+    n.hear(truth(1001.0, "walking up", 1))
+    lines = n.hear(
+        ArmCommand(
+            seq=1, t=1002.0, sender="behavior", id="e1", kind="embrace", params={"height_m": 1.7}
+        )
+    )
+    assert lines == ["    2.0 s  embrace sent at 1.70 m (s1 1, walking up, truly 1.65 m)"]
+    n.hear(ArmEvent(seq=1, t=1003.0, kind="closed", command_id="e1", detail={}))
+    n.hear(truth(1003.5, "hugging", 1))
+    n.hear(truth(1010.0, "waiting for an invitation", 2, done=1))
+    facts = n.scenario_facts()
+    assert facts[1].hugged == {1} and facts[1].finished
+    assert [e.height_m for e in facts[1].embraces] == [1.7]
+    assert not facts[2].hugged and not facts[2].finished and not facts[2].embraces
