@@ -32,12 +32,16 @@ class ServiceLost:
 
 @dataclass(frozen=True)
 class UserSeen:
+    """Vision's attended user. ``track_id`` names whom vision attends (None: not known, one
+    person throughout); a new id is someone else, whose heights and walk start afresh."""
+
     t: float
     present: bool
     distance_m: float | None = None
     height_m: float | None = None
     approaching: bool = False
     in_personal_space: bool = False
+    track_id: int | None = None
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ def user_event(m: msg.UserObservation) -> core.UserSeen | core.UserGone:
         height_m=m.height_m,
         approaching=m.approaching,
         in_personal_space=m.in_personal_space,
+        track_id=m.track_id,
     )
 
 

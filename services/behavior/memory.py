@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from services.behavior.approach import Approach
 from services.behavior.eq3 import HOLD, Gesture, ResponseModel
 from services.behavior.outputs import Command, StateChanged
 from services.behavior.phases import Phase
@@ -26,6 +27,8 @@ class HugMemory:
     is when an outstanding release was last sent (None: none outstanding), ``release_retries``
     how often it was re-sent. ``status_seen`` holds (service, last status time) for
     ``hold_needs``. ``arms_ok`` is false from an arm ``fault`` until the arms report ``at_rest``.
+    ``track_id`` is the track vision attended last; ``approach`` its walk since the invitation
+    (consent rules only).
     """
 
     model: ResponseModel = field(repr=False)
@@ -40,6 +43,8 @@ class HugMemory:
     user_approaching: bool = False
     await_user_leave: bool = True
     heights: tuple[float, ...] = ()
+    track_id: int | None = None
+    approach: Approach | None = None
     contact: bool = False
     baseline: bool = False
     contact_off_since: float | None = None
@@ -87,6 +92,7 @@ def clear_hug(state: HugMemory) -> HugMemory:
         gesture=None,
         hold_since=None,
         heights=(),
+        approach=None,
         last_action=HOLD,
     )
 

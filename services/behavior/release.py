@@ -56,7 +56,7 @@ def enter_fault(state: HugMemory, t: float, reason: str) -> Out:
 
 def end_invite(state: HugMemory, t: float, reason: str) -> Out:
     """Lower the invitation (arms to rest): nobody is held yet, so no release is needed."""
-    state = replace(state, await_user_leave=True, heights=())
+    state = replace(state, await_user_leave=True, heights=(), approach=None)
     state, changed = goto(state, Phase.IDLE, t, reason)
     return state, [MoveArms(t, REST, {"reason": reason}), *changed]
 

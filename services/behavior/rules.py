@@ -28,6 +28,9 @@ SAFETY_RULES: Final = (
 """Safety rules that 0 would turn off, so 0 is refused (they are the same in paper mode, as
 ``fault_hold_s`` is, which may be 0: it only delays leaving FAULT)."""
 
+DISTANCES: Final = ("reach_m", "approach_m", "progress_m", "retreat_m", "arrived_m")
+"""The consent rules' distances, metres of vision's distance (camera to torso)."""
+
 
 @dataclass(frozen=True)
 class HugRules:
@@ -53,6 +56,29 @@ class HugRules:
         is there to hug). 0 = wait forever.
     wizard: Wizard-of-Oz mode: no automatic responses (no draws, no proactive gestures); an
         operator's WizardTrigger chooses them.
+
+    Consent and identity (``approach.py``; the paper, §06 and §10, only says "wait until the
+    user starts walking in" and that a user may change their mind; distances are vision's,
+    camera to torso, where 0.45 m is the torso touching the chest):
+    consent_rules: on (ours), acceptance is a sustained walk into reach by the attended track,
+        a user who stops, turns away or is replaced before contact sends the arms back to the
+        invitation, and heights come from the attended track alone. Off (v3.0): the embrace
+        follows the first rising edge of vision's ``approaching`` after the question, heights
+        are the last few of anyone.
+    reach_m: the embrace starts only once the user is this close while still coming in. 1.1 m
+        is 0.65 m in front of the chest, about where the raised forearms' tips are in the
+        invitation pose: a walker then arrives in 0.5-2.6 s (1.3-0.25 m/s), well inside the
+        5-8 s the arms take to close.
+    approach_m: the distance must have fallen this much since the farthest point seen since
+        the invitation (a step is not an answer; a 0.2 m step and stop is the case to refuse).
+    progress_m: a distance this much below the nearest seen so far counts as coming closer
+        (above the depth estimate's jitter of a few centimetres; a 0.25 m/s walker makes it
+        every 0.2 s).
+    stall_s: while closing, no progress for this long is a stop (a changed mind): arms back
+        to the invitation. 1.5 s is six frames of a slow walker's progress missed.
+    retreat_m: the distance rising this far above the nearest seen is turning away.
+    arrived_m: a user this close (or last seen this close and then lost from view) has
+        arrived: standing still there is waiting for the arms, not a change of mind.
 
     Safety rules (message time, checked on Ticks where noted):
     closing_timeout_s: no ``closed`` from the arms this long after the embrace began → release
@@ -90,6 +116,13 @@ class HugRules:
     status_stale_s: float = 2.5
     heartbeat_stale_s: float = 0.5
     hold_needs: tuple[str, ...] = ("sensor", "perception", "arms")
+    consent_rules: bool = True
+    reach_m: float = 1.1
+    approach_m: float = 0.5
+    progress_m: float = 0.05
+    stall_s: float = 1.5
+    retreat_m: float = 0.2
+    arrived_m: float = 0.7
 
     def __post_init__(self) -> None:
         for name in ("ignore_s", "proactive_hold_s", "fault_hold_s", *CONVENIENCES):
@@ -99,12 +132,20 @@ class HugRules:
             _check_duration(name, value)
             if value == 0:
                 raise ValueError(f"{name}: a safety rule cannot be turned off (0)")
+        for name in DISTANCES:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: {value!r} must be a finite distance > 0 m")
+        _check_duration("stall_s", self.stall_s)
+        if self.arrived_m >= self.reach_m:
+            raise ValueError(f"arrived_m: {self.arrived_m} must be below reach_m {self.reach_m}")
         if self.height_samples < 1:
             raise ValueError(f"height_samples: {self.height_samples} must be at least 1")
 
     @classmethod
     def paper(cls) -> HugRules:
-        """HuggieBot 3.0 as published: no guard, no timeouts, no perception staleness check.
+        """HuggieBot 3.0 as published: no guard, no timeouts, no perception staleness check,
+        and the rising edge of ``approaching`` as consent (no reach zone, anyone's heights).
 
         The safety rules (release retries, leaving FAULT, closing timeout, status staleness)
         keep their defaults: they are safety, not conveniences."""
@@ -114,6 +155,7 @@ class HugRules:
             end_invite_on_user_gone=False,
             stale_after_s=0.0,
             contact_timeout_s=0.0,
+            consent_rules=False,
         )
 
 

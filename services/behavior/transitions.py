@@ -4,7 +4,8 @@
 ``event.t`` (message time, seconds), so a replay at any speed gives the same decisions.
 
     IDLE --user in personal space, all services ready--> INVITING   (arms up, "Can I have a hug?")
-    INVITING --user starts approaching--> CLOSING                   (embrace at averaged height)
+    INVITING --user walks into reach (v3.0: starts approaching)--> CLOSING (embrace, mean height)
+    CLOSING --user stops, turns away, is replaced before contact--> INVITING (arms back)
     CLOSING --arms closed--> EMBRACED --ContactOn with baseline--> HUGGING
     HUGGING --rub/pat (or squeeze answered by rub/pat)--> ROBOT_GESTURE --2.5 s--> HUGGING
     HUGGING --squeeze answered by squeeze--> SQUEEZING --hold detected--> HUGGING
@@ -26,6 +27,7 @@ from dataclasses import replace
 from typing import Final
 
 from common.messages import ArmCommandKind
+from services.behavior import approach
 from services.behavior.eq3 import ResponseModel
 from services.behavior.events import (
     ArmsReport,
@@ -135,28 +137,83 @@ def _on_ready(state: HugMemory, t: float) -> Out:
 def _on_user(state: HugMemory, ev: UserSeen) -> Out:
     in_space = ev.present and ev.in_personal_space
     rising = ev.present and ev.approaching and not state.user_approaching
+    changed = ev.present and ev.track_id != state.track_id
     state = replace(
-        _note_height(state, ev),
+        _note_height(state, ev, changed),
         user_in_space=in_space,
         user_approaching=ev.present and ev.approaching,
         await_user_leave=state.await_user_leave and in_space,
+        track_id=ev.track_id if ev.present else state.track_id,
     )
     if state.phase is Phase.IDLE:
-        return _maybe_invite(state, ev.t)
+        state, cmds = _maybe_invite(state, ev.t)
+        return _walk(state, ev, changed=True), cmds
     if state.phase is Phase.INVITING:
         if not ev.present and state.settings.end_invite_on_user_gone:
             return end_invite(state, ev.t, "user_gone")
-        if rising:
-            return _embrace(state, ev.t)
+        if not state.settings.consent_rules:
+            return _embrace(state, ev.t, "user_approaching") if rising else (state, [])
+        state = _walk(state, ev, changed)
+        if (
+            ev.present
+            and state.approach is not None
+            and approach.accepts(state.approach, state.settings)
+        ):
+            return _embrace(state, ev.t, "user_walked_in")
+        return state, []
+    if state.phase is Phase.CLOSING and state.settings.consent_rules and not state.contact:
+        return _closing_on(state, ev, changed)
     return state, []
 
 
-def _note_height(state: HugMemory, ev: UserSeen) -> HugMemory:
-    """Keep the last few height estimates before the embrace (Eq. 1 is noisy: average 5)."""
+def _walk(state: HugMemory, ev: UserSeen, changed: bool) -> HugMemory:
+    """The attended track's walk, with this observation (a new track starts a new walk)."""
+    if not (ev.present and ev.distance_m is not None and math.isfinite(ev.distance_m)):
+        return state
+    if state.phase not in (Phase.INVITING, Phase.CLOSING):
+        return replace(state, approach=None)
+    before = None if changed else state.approach
+    return replace(state, approach=approach.observe(before, ev.t, ev.distance_m, state.settings))
+
+
+def _closing_on(state: HugMemory, ev: UserSeen, changed: bool) -> Out:
+    """Before contact, a user who is gone, replaced, stopping or turning away is not closed on:
+    the arms go back to the invitation (or to rest when the user left)."""
+    s = state.settings
+    if not ev.present:
+        if approach.arrived(state.approach, s):
+            return state, []  # at the chest, too close for the camera: the arms go on
+        if s.end_invite_on_user_gone:
+            return end_invite(state, ev.t, "user_gone")
+        return _back_off(state, ev.t, "user_gone")
+    if changed:
+        return _back_off(_walk(state, ev, changed), ev.t, "user_changed")
+    d, walk = ev.distance_m, state.approach
+    if d is None or not math.isfinite(d) or walk is None:
+        return _walk(state, ev, changed), []
+    why = approach.hesitation(walk, ev.t, d, s)
+    state = _walk(state, ev, changed)
+    if why is not None:
+        return _back_off(state, ev.t, why)
+    return state, []
+
+
+def _back_off(state: HugMemory, t: float, reason: str) -> Out:
+    """Arms back to the invitation pose, the question still open (the arms take ``invite``
+    while closing; what they already closed opens)."""
+    state, changed = goto(state, Phase.INVITING, t, reason)
+    return state, [MoveArms(t, ArmCommandKind.INVITE, {"reason": reason}), *changed]
+
+
+def _note_height(state: HugMemory, ev: UserSeen, changed: bool) -> HugMemory:
+    """Keep the last few height estimates before the embrace (Eq. 1 is noisy: average 5),
+    with the consent rules only the attended track's own: a new track starts afresh."""
     if state.phase not in (Phase.IDLE, Phase.INVITING):
         return state
     if not ev.present:
         return replace(state, heights=())
+    if changed and state.settings.consent_rules:
+        state = replace(state, heights=())
     if ev.height_m is None or not math.isfinite(ev.height_m):
         return state
     keep = state.settings.height_samples
@@ -172,16 +229,17 @@ def _maybe_invite(state: HugMemory, t: float) -> Out:
         and not silent_services(state, t)
     ):
         return state, []
-    # Consent is the user starting to walk in after the question, not walking in already.
-    state = replace(state, user_approaching=True)
+    # v3.0: consent is the user starting to walk in after the question, not walking in
+    # already (a rising edge). The consent rules judge the walk instead (``approach``).
+    state = replace(state, user_approaching=True, approach=None)
     state, changed = goto(state, Phase.INVITING, t, "user_in_personal_space")
     invite = MoveArms(t, ArmCommandKind.INVITE)
     return state, [invite, Say(t, state.settings.invite_text), *changed]
 
 
-def _embrace(state: HugMemory, t: float) -> Out:
+def _embrace(state: HugMemory, t: float, reason: str) -> Out:
     height = sum(state.heights) / len(state.heights) if state.heights else None
-    state, changed = goto(state, Phase.CLOSING, t, "user_approaching")
+    state, changed = goto(state, Phase.CLOSING, t, reason)
     return state, [MoveArms(t, ArmCommandKind.EMBRACE, {"height_m": height}), *changed]
 
 
@@ -236,6 +294,9 @@ def _on_arms(state: HugMemory, ev: ArmsReport) -> Out:
             if state.baseline:
                 return _start_hug(state, t)
             return goto(state, Phase.EMBRACED, t, "arms_closed")
+        case "closed" if state.phase is Phase.INVITING:
+            # The arms closed before our way back reached them: around nobody we chose.
+            return release_now(state, t, "closed_after_back_off")
         case _:
             return state, []
 

@@ -74,10 +74,11 @@ def seen(
     t: float,
     *,
     height_m: float = 1.70,
-    distance_m: float = 1.0,
+    distance_m: float = 2.5,
     approaching: bool = False,
     in_personal_space: bool = True,
 ) -> UserSeen:
+    """Vision's user; by default standing 2.5 m away, where the invitation finds them."""
     return UserSeen(t, True, distance_m, height_m, approaching, in_personal_space)
 
 
@@ -93,7 +94,8 @@ INVITE: list[Event] = [
     EMPTY,
     *(seen(1.0 + 0.1 * i, height_m=h) for i, h in enumerate(HEIGHTS)),
 ]
-APPROACH: list[Event] = [seen(2.0, approaching=True, distance_m=2.3, height_m=1.69)]
+APPROACH: list[Event] = [seen(2.0, approaching=True, distance_m=1.0, height_m=1.69)]
+"""Invited at 2.5 m, then seen walking in, inside reach: consent in both modes."""
 CLOSED: list[Event] = [ArmsReport(6.0, "closed")]
 BASELINE: list[Event] = [ContactOn(7.0, has_baseline=False), ContactOn(HUG_T, has_baseline=True)]
 SCRIPT: dict[Phase, list[Event]] = {

@@ -122,9 +122,11 @@ def test_no_invitation_outside_personal_space() -> None:
     assert state.phase is Phase.IDLE and cmds == ()
 
 
-def test_closing_needs_the_user_to_start_walking_in_after_the_question() -> None:
-    """Consent: already walking when invited is not an answer; starting to walk in is."""
-    state, _ = feed(initial_state(PAPER), [ServicesReady(0), EMPTY, seen(1.0, approaching=True)])
+def test_paper_mode_closing_needs_the_user_to_start_walking_in_after_the_question() -> None:
+    """v3.0's consent: already walking when invited is not an answer; starting to walk in is
+    (the consent rules replace this: tests/unit/test_behavior_consent.py)."""
+    start = initial_state(PAPER, HugRules.paper())
+    state, _ = feed(start, [ServicesReady(0), EMPTY, seen(1.0, approaching=True)])
     assert state.phase is Phase.INVITING
     state, cmds = step(state, seen(1.2, approaching=True))
     assert state.phase is Phase.INVITING and not arm(cmds)

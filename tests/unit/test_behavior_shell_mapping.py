@@ -74,7 +74,13 @@ def _user(present: bool) -> msg.UserObservation:
 
 def test_user_observation_maps_to_user_seen_or_gone() -> None:
     assert mapping.user_event(_user(True)) == core.UserSeen(
-        3.0, True, distance_m=1.2, height_m=1.71, approaching=True, in_personal_space=True
+        3.0,
+        True,
+        distance_m=1.2,
+        height_m=1.71,
+        approaching=True,
+        in_personal_space=True,
+        track_id=1,
     )
     assert mapping.user_event(_user(False)) == core.UserGone(3.0)
 
@@ -138,9 +144,9 @@ def _decision_from_a_hug(label: eq3.Gesture) -> core.Decision:
     events: list[core.Event] = [
         core.ServicesReady(0.0),
         core.UserGone(0.5),  # the personal space seen empty once
-        core.UserSeen(0.9, True, 1.0, 1.7, False, True),  # invited
-        core.UserSeen(1.0, True, 1.0, 1.7, False, True),  # standing, thinking it over
-        core.UserSeen(1.1, True, 1.0, 1.7, True, True),  # starts walking in: consent
+        core.UserSeen(0.9, True, 2.5, 1.7, False, True),  # invited
+        core.UserSeen(1.0, True, 2.5, 1.7, False, True),  # standing, thinking it over
+        core.UserSeen(1.1, True, 1.0, 1.7, True, True),  # walked in, inside reach: consent
         core.ArmsReport(3.0, "closed"),
         core.ContactOn(4.0, has_baseline=True),
         core.GestureDetected(4.2, label),
@@ -655,9 +661,9 @@ def _into_a_hug(shell: BehaviorShell, service: FakeService) -> float:
     k, t = service.keys, shell.wall()
     on = {key: handler for key, (handler, _) in service.subscriptions.items()}
     shell.start()  # nothing needed: ready at once
-    for dt, present, approaching in ((0.1, False, False), (0.2, True, False), (0.3, True, False)):
-        on[k.vision_user](user_observation(1, t + dt, present, approaching=approaching), "")
-    on[k.vision_user](user_observation(2, t + 0.4, True, approaching=True), "")
+    for dt, present in ((0.1, False), (0.2, True), (0.3, True)):
+        on[k.vision_user](user_observation(1, t + dt, present, distance_m=2.5), "")
+    on[k.vision_user](user_observation(2, t + 0.4, True, approaching=True, distance_m=1.0), "")
     on[k.arms_event](arm_event(3, t + 0.5, "closed"), "")
     on[k.perception_contact](contact_event(4, t + 0.6, True), "")
     assert shell.phase is core.Phase.HUGGING
