@@ -87,7 +87,7 @@ class Driver:
         ]
 
     def user(self, t: float, approaching: bool, present: bool = True) -> None:
-        self.world.user = User(present, approaching)
+        self.world.user = User(present, approaching, 1.0 if approaching else 2.5)
         self.world.see(t)
 
     def gesture(self, t: float) -> None:

@@ -49,7 +49,7 @@ class BehaviorSettings:
     paper_mode: bool = setting(
         False,
         "HuggieBot 3.0 as published: no re-grip guard, invitation or contact timeout, perception "
-        "staleness (the safety rules stay on)",
+        "staleness, consent on the first rising edge of approaching (the safety rules stay on)",
     )
     regrip_guard_s: float | None = setting(
         None, "a contact-off shorter than this is a re-grip (0 = release at once)", lo=0, hi=5
@@ -62,6 +62,24 @@ class BehaviorSettings:
     )
     contact_timeout_s: float | None = setting(
         None, "release if no contact comes this long after closing (0 = wait forever)", lo=0.0
+    )
+    reach_m: float = setting(
+        _DEFAULT.reach_m,
+        "embrace only once the walking-in user is this close (vision's distance, m)",
+        lo=0.5,
+        hi=2.5,
+    )
+    approach_m: float = setting(
+        _DEFAULT.approach_m,
+        "the distance must have fallen this much since the invitation's farthest, m",
+        lo=0.1,
+        hi=2.5,
+    )
+    stall_s: float = setting(
+        _DEFAULT.stall_s,
+        "closing, before contact: no progress this long sends the arms back to the invitation",
+        lo=0.5,
+        hi=10.0,
     )
     closing_timeout_s: float = setting(
         _DEFAULT.closing_timeout_s,
@@ -174,6 +192,9 @@ OPTIONS: Final = (
     Option(
         "--contact-timeout-s", "contact_timeout_s", "no contact after closing, s (0: wait forever)"
     ),
+    Option("--reach-m", "reach_m", "embrace once the walking-in user is this close, m"),
+    Option("--approach-m", "approach_m", "the walk in needed since the invitation, m"),
+    Option("--stall-s", "stall_s", "a stop this long while closing brings the invitation back, s"),
     Option("--closing-timeout-s", "closing_timeout_s", "the arms never closed, s"),
     Option("--release-retry-s", "release_retry_s", "re-send an unanswered release every, s"),
     Option(

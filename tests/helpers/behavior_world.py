@@ -129,6 +129,8 @@ def chest_status(
 class User:
     present: bool = False
     approaching: bool = False
+    distance_m: float = 2.5
+    """Where vision sees them: invited at 2.5 m; walked in, inside reach, at 1.0 m."""
 
 
 class Neighbours:
@@ -196,6 +198,7 @@ class Neighbours:
                 u.present,
                 approaching=u.approaching,
                 height_m=next(self._heights),
+                distance_m=u.distance_m,
             )
             self.put(self.keys.vision_user, m)
 

@@ -137,7 +137,7 @@ def approach(world: Neighbours, watch: Watch) -> ArmCommand:
     """A few height estimates while the robot waits, then the user walks in; the embrace."""
     for _ in HEIGHTS:
         world.see()
-    world.user = User(present=True, approaching=True)
+    world.user = User(present=True, approaching=True, distance_m=1.0)
     world.see()
     return watch.wait_command("embrace")
 

@@ -28,6 +28,7 @@ from services.behavior.core import (
     initial_state,
     step,
 )
+from services.behavior.settings import BehaviorSettings, hug_rules
 from tests.helpers.behavior_script import PAPER, arm, feed
 
 OURS = HugRules()
@@ -276,3 +277,14 @@ def test_the_consent_settings_are_checked() -> None:
             HugRules(**bad)  # type: ignore[arg-type]
     assert OURS.consent_rules and not V3.consent_rules
     assert OURS.arrived_m < OURS.reach_m
+
+
+def test_the_consent_settings_reach_the_rules_and_paper_mode_turns_them_off() -> None:
+    ours = hug_rules(BehaviorSettings(reach_m=1.3, approach_m=0.4, stall_s=2.0))
+    assert (ours.reach_m, ours.approach_m, ours.stall_s, ours.consent_rules) == (
+        1.3,
+        0.4,
+        2.0,
+        True,
+    )
+    assert not hug_rules(BehaviorSettings(paper_mode=True)).consent_rules
