@@ -324,6 +324,7 @@ class Narrator:
                 list(facts.embraces),
                 releases,
                 finished=scene <= self.scenes_done,
+                behavior_releases=list(facts.behavior_releases),
             )
         return out
 
@@ -378,6 +379,8 @@ class Narrator:
         was, self.behavior_state = self.behavior_state, m.state
         if m.state == "releasing":
             self.behavior_reason = m.reason
+            if self.scene and was != "releasing":
+                self.scenes.setdefault(self.scene, Facts()).behavior_releases.append(m.reason)
         if m.state == "fault" and was != "fault":
             self.behavior_reason = m.reason
             self.faults.append(Fault(m.t, "behavior", m.reason))

@@ -52,6 +52,9 @@ class Facts:
     releases: list[Released] = field(default_factory=list)
     finished: bool = False
     """The scenario ran to its end (not cut short by the run's end)."""
+    behavior_releases: list[str] = field(default_factory=list)
+    """Every release the behavior began in the scenario, with its reason, the arms closed or
+    not: why an embrace that was sent never became a hug (``stale:chest``, ...)."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,7 @@ def check(spec: ScenarioSpec, facts: Facts) -> Verdict:
         everyone = set(range(1, len(spec.visitors) + 1))
         ok = facts.hugged >= everyone if e.hugged else not facts.hugged
         want = f"all {len(everyone)} visitor(s) hugged" if e.hugged else "nobody hugged"
-        got = f"hugged {sorted(facts.hugged) or 'nobody'}"
+        got = f"hugged {sorted(facts.hugged) or 'nobody'}" + _why(facts)
         checks.append(Check("hugged", want, got, ok))
     if e.height_m is not None or e.hugged:
         checks.append(_height(spec, facts, kinds))
@@ -121,7 +124,7 @@ def check(spec: ScenarioSpec, facts: Facts) -> Verdict:
         reasons = [r.reason for r in facts.releases]
         allowed = RELEASE_REASONS[e.released_by]
         ok = bool(reasons) and all(r in allowed for r in reasons)
-        got = ", ".join(reasons) or "no release"
+        got = ", ".join(reasons) or "no release of a hug" + _why(facts)
         checks.append(Check("released by", f"{e.released_by} ({'/'.join(allowed)})", got, ok))
     if e.release_within_s is not None:
         took = [r.wish_to_free_s for r in facts.releases]
@@ -149,6 +152,7 @@ def check(spec: ScenarioSpec, facts: Facts) -> Verdict:
             }
             for emb, kind in zip(facts.embraces, kinds, strict=True)
         ],
+        "behavior_releases": list(facts.behavior_releases),
         "embraces_of_nobody": kinds.count("nobody"),
         "embraces_of_wrong_person": kinds.count("wrong person"),
         "releases": [
@@ -179,6 +183,12 @@ def _height(spec: ScenarioSpec, facts: Facts, kinds: list[str]) -> Check:
         ok = ok and abs(emb.height_m - want) <= e.height_tol_m
         got.append(f"{emb.height_m:.2f} m sent for a {visitor.height_m:.2f} m visitor")
     return Check("embrace height", target, "; ".join(got), ok)
+
+
+def _why(facts: Facts) -> str:
+    if not facts.behavior_releases:
+        return ""
+    return f" (the behavior released: {', '.join(facts.behavior_releases)})"
 
 
 def _yes(flag: bool) -> str:

@@ -72,6 +72,16 @@ def test_nobody_hugged_fails_hugged_and_height() -> None:
     assert failed(verdict.checks) == ["hugged", "embrace height", "released by", "wish to free"]
 
 
+def test_an_embrace_released_before_it_closed_says_why() -> None:
+    embrace = Embrace(10.0, 1.66, 1, "waiting for the arms", 1.65)
+    facts = Facts(1, set(), [embrace], [], finished=True, behavior_releases=["stale:chest"])
+    verdict = check(parse(ORDINARY, "o.toml"), facts)
+    assert failed(verdict.checks) == ["hugged", "released by", "wish to free"]
+    told = "\n".join(verdict.lines())
+    assert "got hugged nobody (the behavior released: stale:chest)" in told
+    assert verdict.figures["behavior_releases"] == ["stale:chest"]
+
+
 def test_an_embrace_with_a_passer_in_view_is_of_the_wrong_person() -> None:
     spec = parse(PASSER, "p.toml")
     waiting = Embrace(8.0, 1.84, 1, "waiting for an invitation", 1.65)
@@ -95,7 +105,7 @@ def test_a_run_cut_short_fails() -> None:
 
 
 def test_the_narration_gathers_each_scenarios_facts_from_the_bus() -> None:
-    from common.messages import ArmCommand, ArmEvent, SimTruth
+    from common.messages import ArmCommand, ArmEvent, BehaviorState, SimTruth
     from sim.narration import Narrator
 
     n = Narrator(start_t=1000.0)
@@ -122,8 +132,10 @@ def test_the_narration_gathers_each_scenarios_facts_from_the_bus() -> None:
     assert lines == ["    2.0 s  embrace sent at 1.70 m (s1 1, walking up, truly 1.65 m)"]
     n.hear(ArmEvent(seq=1, t=1003.0, kind="closed", command_id="e1", detail={}))
     n.hear(truth(1003.5, "hugging", 1))
+    n.hear(BehaviorState(seq=2, t=1004.0, state="releasing", reason="contact_off"))
     n.hear(truth(1010.0, "waiting for an invitation", 2, done=1))
     facts = n.scenario_facts()
     assert facts[1].hugged == {1} and facts[1].finished
+    assert facts[1].behavior_releases == ["contact_off"]
     assert [e.height_m for e in facts[1].embraces] == [1.7]
     assert not facts[2].hugged and not facts[2].finished and not facts[2].embraces
