@@ -238,6 +238,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
     settings = ServiceSettings.load(source)
     logs.setup("sim", settings.log)
     listen = args.board_listen or (WORLD_ONLY_LISTEN if args.world_only else None)
+    args.scenarios = _scenarios(args.scenario)  # a wrong file stops the run before it starts
     if args.world_only:
         return _run_world_only(args, settings, listen)
     if not ensure_model(args.model) and (problem := model_problem(args.model)):
@@ -459,13 +460,18 @@ def _run_world_only(
         dashboard.report_end(story, f"the chest board on {world.board.port} closed")
 
 
+def _scenarios(path: Path | None) -> tuple[ScenarioSpec, ...]:
+    if path is None:
+        return ()
+    try:
+        return load_all(path)
+    except ScenarioError as exc:
+        raise ConfigError(str(exc)) from exc
+
+
 def _story(args: argparse.Namespace, alone: bool = False) -> Story:
-    if args.scenario is not None:
-        try:
-            scenarios = load_all(args.scenario)
-        except ScenarioError as exc:
-            raise ConfigError(str(exc)) from exc
-        return Story(seed=args.seed, scenarios=scenarios, wait_for_robot=True)
+    if args.scenarios:
+        return Story(seed=args.seed, scenarios=args.scenarios, wait_for_robot=True)
     if args.quick:
         pace = Pace.quick(hug=args.hug, lean_back=args.lean_back)
     else:
