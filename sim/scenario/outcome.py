@@ -116,7 +116,7 @@ def check(spec: ScenarioSpec, facts: Facts) -> Verdict:
         everyone = set(range(1, len(spec.visitors) + 1))
         ok = facts.hugged >= everyone if e.hugged else not facts.hugged
         want = f"all {len(everyone)} visitor(s) hugged" if e.hugged else "nobody hugged"
-        got = f"hugged {sorted(facts.hugged) or 'nobody'}" + _why(facts)
+        got = f"hugged {sorted(facts.hugged) or 'nobody'}" + ("" if ok else _why(facts))
         checks.append(Check("hugged", want, got, ok))
     if e.height_m is not None or e.hugged:
         checks.append(_height(spec, facts, kinds))
