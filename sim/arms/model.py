@@ -108,7 +108,7 @@ def _f(values: np.ndarray | tuple[float, ...]) -> str:
 
 def _segments(row: jaco.DHRow) -> list[tuple[tuple[float, float, float], ...]]:
     """A link's segments in its body frame: along the row's d (body z), then its a (body x)."""
-    segments: list[tuple[tuple[float, float, float], ...]] = []
+    segments = []
     if abs(row.d) > 1e-6:
         segments.append(((0.0, 0.0, 0.0), (0.0, 0.0, row.d)))
     if abs(row.a) > 1e-6:

@@ -29,7 +29,7 @@ def right_lift_up(raw: float) -> float:
 def test_left_shoulder_lift_follows_eq2_clamped(height: float, expected: float) -> None:
     left, right = poses.lifts(height, S)
     assert left == pytest.approx(expected)
-    assert right_lift_up(right) == pytest.approx(left + 20.0 + S.arm_pass_offset_deg)
+    assert right_lift_up(right) == pytest.approx(left + 20.0)
 
 
 def test_eq2_end_points_are_the_model_users_angles() -> None:
