@@ -60,10 +60,9 @@ def left_shoulder_lift(height_m: float, s: ArmsSettings) -> float:
 
 
 def lifts(height_m: float, s: ArmsSettings) -> tuple[float, float]:
-    """Joint 1 of the left and right arm: the right arm sits ``right_lift_offset_deg`` (the
-    paper's) plus ``arm_pass_offset_deg`` (so the hands pass each other) higher."""
+    """Joint 1 of the left and right arm: the right arm sits ``right_lift_offset_deg`` higher."""
     left = left_shoulder_lift(height_m, s)
-    right_up = left + s.right_lift_offset_deg + s.arm_pass_offset_deg
+    right_up = left + s.right_lift_offset_deg
     return left, math.fmod(360.0 - right_up + 360.0, 360.0)
 
 

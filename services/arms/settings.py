@@ -51,27 +51,6 @@ class ArmsSettings:
         6.0, "elbow flexion (joint 3) stops when its 3-reading mean passes this, Nm", lo=0.5
     )
     stop_window: int = setting(3, "torque readings averaged for the contact stop", lo=1, hi=50)
-    arm_clearance_m: float = setting(
-        0.005,
-        "while closing, a joint whose next step inward would leave the two arms closer than "
-        "this stops there (around slim people the hands reach the other arm), m (0: off)",
-        lo=0.0,
-        hi=0.1,
-    )
-    arm_lookahead_deg: float = setting(
-        1.5,
-        "how far ahead inward each closing joint is checked against arm_clearance_m, deg",
-        lo=0.1,
-        hi=10,
-    )
-    arm_pass_offset_deg: float = setting(
-        25.0,
-        "the right arm's lift sits this much higher again, beyond the paper's offset, so the "
-        "left hand passes under it on 0.8-1.3 m torsos instead of meeting its wrist, deg "
-        "(0: the paper's pose)",
-        lo=0.0,
-        hi=60,
-    )
     final_offset_deg: float = setting(
         0.0, "a stopped joint's new target lies this far further inward, deg", lo=-5, hi=5
     )
