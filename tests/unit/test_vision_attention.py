@@ -162,3 +162,17 @@ def test_sights_of_a_frame() -> None:
     user, passer, edge = det(2.4, 0.0, 580), det(1.5, -0.2, 500, 100), det(2.0, -1.8, 0, 60)
     got = sights((user, passer, edge), 1280, 8)
     assert got == [Sight(occluded=True), Sight(), Sight(at_border=True)]
+
+
+@pytest.mark.parametrize("at_border", [True, False])
+def test_a_slice_at_the_image_side_does_not_enter_the_slopes(at_border: bool) -> None:
+    """Entering the image, the visible slice's depth is its near edge: it "falls" 0.4 m in a
+    second while the person walks across. Cut by the side, those frames move the track only."""
+    tracker = Tracker(VisionSettings())
+    for i in range(31):
+        tracker.update(
+            i / 30, (det(2.0 - 0.4 * i / 30, -1.6, 0, 60),), [None], [Sight(at_border=at_border)]
+        )
+    tr = tracker.tracks[0]
+    assert tr.z_m == pytest.approx(1.6)
+    assert tr.approaching is not at_border
