@@ -69,6 +69,12 @@ def hesitation(a: Approach, t: float, distance_m: float, rules: HugRules) -> str
     return None
 
 
-def arrived(a: Approach | None, rules: HugRules) -> bool:
-    """Last seen at the robot: losing sight of them there is expected (too close to see)."""
-    return a is not None and a.last_m <= rules.arrived_m
+def arrived(a: Approach | None, t: float, rules: HugRules) -> bool:
+    """Last seen at the robot, or inside reach still walking in (progress within ``stall_s``):
+    losing sight of them there is expected, they are too close for the camera (a 1.35 m
+    visitor leaves the image about 0.9 m away), and someone walking off is seen retreating
+    before they are lost."""
+    if a is None:
+        return False
+    walking_in = a.last_m <= rules.reach_m and t - a.progress_t < rules.stall_s
+    return a.last_m <= rules.arrived_m or walking_in

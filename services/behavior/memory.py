@@ -28,7 +28,8 @@ class HugMemory:
     how often it was re-sent. ``status_seen`` holds (service, last status time) for
     ``hold_needs``. ``arms_ok`` is false from an arm ``fault`` until the arms report ``at_rest``.
     ``track_id`` is the track vision attended last; ``approach`` its walk since the invitation
-    (consent rules only).
+    (consent rules only); ``lost_at_chest``: vision lost that track while closing on it at the
+    chest (``approach.arrived``) and has seen nobody since.
     """
 
     model: ResponseModel = field(repr=False)
@@ -44,6 +45,7 @@ class HugMemory:
     await_user_leave: bool = True
     heights: tuple[float, ...] = ()
     track_id: int | None = None
+    lost_at_chest: bool = False
     approach: Approach | None = None
     contact: bool = False
     baseline: bool = False

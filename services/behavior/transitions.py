@@ -135,15 +135,18 @@ def _on_ready(state: HugMemory, t: float) -> Out:
 
 
 def _on_user(state: HugMemory, ev: UserSeen) -> Out:
+    changed = ev.present and ev.track_id != state.track_id
+    if changed and _someone_else_while_user_at_chest(state, ev):
+        return state, []
     in_space = ev.present and ev.in_personal_space
     rising = ev.present and ev.approaching and not state.user_approaching
-    changed = ev.present and ev.track_id != state.track_id
     state = replace(
         _note_height(state, ev, changed),
         user_in_space=in_space,
         user_approaching=ev.present and ev.approaching,
         await_user_leave=state.await_user_leave and in_space,
         track_id=ev.track_id if ev.present else state.track_id,
+        lost_at_chest=state.lost_at_chest and not ev.present,
     )
     if state.phase is Phase.IDLE:
         state, cmds = _maybe_invite(state, ev.t)
@@ -166,6 +169,19 @@ def _on_user(state: HugMemory, ev: UserSeen) -> Out:
     return state, []
 
 
+def _someone_else_while_user_at_chest(state: HugMemory, ev: UserSeen) -> bool:
+    """While closing on a user who reached the chest (and so left the camera's view), a new
+    track out beyond reach is someone else in the room, not the user changing: it is not
+    attended for this hug (closing on the user goes on; the closing timeout still holds)."""
+    return (
+        state.phase is Phase.CLOSING
+        and state.settings.consent_rules
+        and state.lost_at_chest
+        and ev.distance_m is not None
+        and ev.distance_m > state.settings.reach_m
+    )
+
+
 def _walk(state: HugMemory, ev: UserSeen, changed: bool) -> HugMemory:
     """The attended track's walk, with this observation (a new track starts a new walk)."""
     if not (ev.present and ev.distance_m is not None and math.isfinite(ev.distance_m)):
@@ -181,8 +197,8 @@ def _closing_on(state: HugMemory, ev: UserSeen, changed: bool) -> Out:
     the arms go back to the invitation (or to rest when the user left)."""
     s = state.settings
     if not ev.present:
-        if approach.arrived(state.approach, s):
-            return state, []  # at the chest, too close for the camera: the arms go on
+        if approach.arrived(state.approach, ev.t, s):
+            return replace(state, lost_at_chest=True), []  # at the chest, too close to see
         if s.end_invite_on_user_gone:
             return end_invite(state, ev.t, "user_gone")
         return _back_off(state, ev.t, "user_gone")

@@ -187,10 +187,32 @@ def test_a_user_who_arrives_and_stands_at_the_chest_is_closed_on() -> None:
 
 
 def test_nobody_there_while_closing_lowers_the_arms() -> None:
+    """Last seen at 0.9 m, then nothing for longer than a stop takes: not at the chest."""
     state, t = closing()
-    state, cmds = step(state, UserGone(t + 0.3))
+    state, cmds = step(state, UserGone(t + OURS.stall_s + 0.1))
     assert [c.kind for c in arm(cmds)] == ["rest"] and state.phase is Phase.IDLE
     assert reasons(cmds) == ["user_gone"]
+
+
+def test_a_user_lost_from_view_while_walking_in_inside_reach_is_still_closed_on() -> None:
+    """A short visitor leaves the image about 0.9 m from the camera: lost while still coming
+    closer inside reach, they are at the chest (someone walking off is seen retreating)."""
+    state, t = closing()
+    state, cmds = step(state, UserGone(t + 0.3))
+    assert not arm(cmds) and state.phase is Phase.CLOSING
+
+
+def test_someone_else_beyond_reach_while_the_user_is_at_the_chest_changes_nothing() -> None:
+    """The user out of view at the chest, vision attends a passer-by across the room: still
+    the same hug, and the passer's walk is not read as the user's."""
+    state, t = closing()
+    state, _ = step(state, UserGone(t + 0.3))
+    frames = [frame(t + 0.5 + 0.3 * i, 2.0 + 0.2 * i, track=PASSER) for i in range(6)]
+    state, cmds = run(state, frames)
+    assert not arm(cmds) and state.phase is Phase.CLOSING
+    assert state.track_id == USER
+    state, cmds = step(state, frame(t + 2.5, 0.8, track=PASSER))
+    assert reasons(cmds) == ["user_changed"]  # someone new inside reach: stop, say so
 
 
 def test_hands_on_the_back_end_the_checks_of_the_approach() -> None:
