@@ -197,7 +197,7 @@ def _closing_on(state: HugMemory, ev: UserSeen, changed: bool) -> Out:
     the arms go back to the invitation (or to rest when the user left)."""
     s = state.settings
     if not ev.present:
-        if approach.arrived(state.approach, ev.t, s):
+        if state.lost_at_chest or approach.arrived(state.approach, ev.t, s):
             return replace(state, lost_at_chest=True), []  # at the chest, too close to see
         if s.end_invite_on_user_gone:
             return end_invite(state, ev.t, "user_gone")

@@ -211,6 +211,8 @@ def test_someone_else_beyond_reach_while_the_user_is_at_the_chest_changes_nothin
     state, cmds = run(state, frames)
     assert not arm(cmds) and state.phase is Phase.CLOSING
     assert state.track_id == USER
+    state, cmds = step(state, UserGone(t + 2.3))  # the passer gone too: the user is still here
+    assert not arm(cmds) and state.phase is Phase.CLOSING
     state, cmds = step(state, frame(t + 2.5, 0.8, track=PASSER))
     assert reasons(cmds) == ["user_changed"]  # someone new inside reach: stop, say so
 
