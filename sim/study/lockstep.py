@@ -4,7 +4,9 @@ Every 10 ms (``step``) the services' pure cores run in the order their shells wo
 
 - vision: the visitor's true place and a noisy single height estimate, as one depth
   detection a frame at ``CAMERA_HZ``, go through vision's own tracker (speed, approach,
-  personal space, 5-sample height mean); the camera image itself is not simulated here;
+  personal space, 5-sample height mean); or, given ``camera`` (a simulated depth camera's
+  frame at a time), each frame goes through the whole vision core (segmentation, Eq. 1,
+  tracks, attention) and on to behavior as the vision shell's message would;
 - perception: the chest samples due by now go through perception's ``ChestStream`` and the
   model's classifier, as ``services/perception/shell.py`` does (contact events, a gesture
   estimate per window, its heartbeat every 0.1 s of sample time);
@@ -22,21 +24,22 @@ it is made, so latencies here are the robot's rules and the arms' motion, not th
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from common.fields import Scalar
-from common.messages import ARM_EVENT_KINDS, GESTURES
+from common.messages import ARM_EVENT_KINDS, GESTURES, DepthFrame
 from services.arms.core import ArmController, Command, Event, Feedback
 from services.arms.limits import ARMS
 from services.arms.settings import ArmsSettings
-from services.behavior import core, eq3
+from services.behavior import core, eq3, mapping
 from services.behavior import settings as behavior_settings
 from services.perception.classify import Classifier
 from services.perception.pipeline import pipeline_of
 from services.perception.stream import ChestStream, Contact
+from services.vision.core import FrameResult, VisionCore
 from services.vision.segment import Detection
 from services.vision.settings import VisionSettings
 from services.vision.tracking import Tracker
@@ -70,6 +73,18 @@ class WindowRecord:
     probabilities: tuple[float, ...]
 
 
+@dataclass(frozen=True)
+class SeenRecord:
+    """Vision's attended person in one frame (track -1: nobody), where vision places them."""
+
+    t: float
+    track_id: int
+    x_m: float | None
+    z_m: float | None
+    height_m: float | None
+    approaching: bool
+
+
 @dataclass
 class Journal:
     """What the robot did, in time order per kind."""
@@ -82,6 +97,8 @@ class Journal:
     speech: list[core.Say] = field(default_factory=list)
     answers: list[core.Answer] = field(default_factory=list)
     commands: list[core.MoveArms] = field(default_factory=list)
+    seen: list[SeenRecord] = field(default_factory=list)
+    """With a camera: whom vision attended, frame by frame."""
     arms: list[ArmRecord] = field(default_factory=list)
 
 
@@ -100,20 +117,25 @@ class LockstepRobot:
 
     def __init__(
         self,
-        classifier: Classifier,
+        classifier: Classifier | None,
         *,
         seed: int,
         wizard: bool = False,
         t0: float = 0.0,
         arms_settings: ArmsSettings | None = None,
+        camera: Callable[[float], DepthFrame] | None = None,
+        behavior: behavior_settings.BehaviorSettings | None = None,
+        vision: VisionSettings | None = None,
     ) -> None:
         self.now = t0
+        self.camera = camera
+        self.vision = VisionCore(vision or VisionSettings())
         self.classifier = classifier
-        self.pipeline = pipeline_of(classifier.model.meta)
-        self.stream = ChestStream(self.pipeline.stream())
-        self.tracker = Tracker(VisionSettings())
+        self.pipeline = None if classifier is None else pipeline_of(classifier.model.meta)
+        self.stream = None if self.pipeline is None else ChestStream(self.pipeline.stream())
+        self.tracker = Tracker(vision or VisionSettings())
         prepared = behavior_settings.prepare(
-            behavior_settings.BehaviorSettings(seed=seed, wizard=wizard)
+            behavior or behavior_settings.BehaviorSettings(seed=seed, wizard=wizard)
         )
         self.behavior = core.Behavior(prepared.model, prepared.rules, prepared.seed, t0)
         self.model = prepared.model
@@ -126,6 +148,7 @@ class LockstepRobot:
         self.ready = False
         self._events: deque[core.Event] = deque()
         self._commands = 0
+        self._frames = 0
         self._seq = 0
         self._next_tick = t0
         self._next_frame = t0
@@ -141,6 +164,8 @@ class LockstepRobot:
 
     def chest(self, t: float, pressure_pa: float, mic: int) -> None:
         """One chest sample, as the board sends it, through perception."""
+        if self.stream is None or self.classifier is None:
+            raise ValueError("this robot has no gesture model: it feels nothing")
         self._seq += 1
         for out in self.stream.feed(self._seq, t, pressure_pa, float(mic)):
             if isinstance(out, Contact):
@@ -172,7 +197,10 @@ class LockstepRobot:
         now = self.now
         if now >= self._next_frame:
             self._next_frame += 1.0 / CAMERA_HZ
-            self._events.append(self._observe(now, sight))
+            if self.camera is not None:
+                self._events.append(self._look(now, self.camera(now)))
+            else:
+                self._events.append(self._observe(now, sight))
         if now >= self._next_status:
             self._next_status += STATUS_S
             self._events.extend(core.StatusSeen(now, name) for name in STATUS_OF)
@@ -214,7 +242,28 @@ class LockstepRobot:
             height_m=tr.heights.value,
             approaching=tr.approaching,
             in_personal_space=tr.in_personal_space,
+            track_id=tr.id,
         )
+
+    def _look(self, t: float, frame: DepthFrame) -> core.Event:
+        """One camera frame through the vision core, its message through behavior's mapping."""
+        self._frames += 1
+        result = self.vision.process(frame)
+        if not isinstance(result, FrameResult):
+            raise ValueError(f"the vision core refused a simulated frame: {result.detail}")
+        obs = result.observation
+        view = next((v for v in result.tracks if v.id == obs.track_id), None)
+        self.journal.seen.append(
+            SeenRecord(
+                t,
+                obs.track_id if obs.present else -1,
+                view.x_m if view is not None else None,
+                obs.distance_m,
+                obs.height_m,
+                obs.approaching,
+            )
+        )
+        return mapping.user_event(obs.message(self._frames))
 
     def _run_behavior(self) -> None:
         for _ in range(MAX_CHAIN):

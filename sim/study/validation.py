@@ -84,6 +84,7 @@ def run_validation(
         model = robot.model
         plans = select(validation_plans(person, seed, u))
         session = SessionRun(person, plans, robot, seed, u, on_hug=on_hug).run()
+        assert robot.pipeline is not None  # made with a classifier
         facts += session_facts(session, robot.pipeline.span_s)
         wall = time.monotonic() - started
         timing.append(UserTiming(person.user_id, len(session.outcomes), robot.now - T0, wall))
