@@ -33,7 +33,7 @@ from dataclasses import asdict
 import numpy as np
 
 from benchmarks._common import begin, bench_parser, pct
-from sim.study.approach import ApproachCase, ApproachResult, run_approach
+from sim.study.approach import Answer, ApproachCase, ApproachResult, run_approach
 
 HEIGHTS = (1.35, 1.50, 1.65, 1.80, 2.00)
 ANGLES = (0.0, 15.0, 30.0)
@@ -57,9 +57,9 @@ def cases(n: int, seed: int) -> list[ApproachCase]:
         height = HEIGHTS[columns[0][i]]
         build = float(rng.uniform(0.85, 1.2))
         declines = rng.random() < DECLINE_SHARE
-        answer = (
-            ("step_and_stop" if rng.random() < 0.5 else "walks_away") if declines else "walks_in"
-        )
+        answer: Answer = "walks_in"
+        if declines:
+            answer = "step_and_stop" if rng.random() < 0.5 else "walks_away"
         out.append(
             ApproachCase(
                 height_m=height,
