@@ -210,10 +210,11 @@ class ArmController:
         return self.feedback.measured
 
     def head_for(self, target: Pose, speed_dps: float | None = None) -> None:
-        """Go to ``target``; joints stopped on the body stay where they stopped."""
-        ref, on_body = self.reference(), self.motion.on_body
+        """Go to ``target``; joints stopped on the body (or held short of the other arm) stay
+        where they stopped."""
+        ref, held = self.reference(), self.motion.on_body | self.motion.paused
         goal = target.copy()
-        goal[on_body] = ref.target[on_body]
+        goal[held] = ref.target[held]
         ref.go(goal, np.full(SHAPE, speed_dps or self.s.cruise_dps))
 
     def plan(self, phase: ArmPhase, command_id: str, waypoints: list[Pose]) -> None:

@@ -59,10 +59,25 @@ def left_shoulder_lift(height_m: float, s: ArmsSettings) -> float:
     return s.theta_min_deg + (h - s.h_min_m) * (s.theta_max_deg - s.theta_min_deg) / span
 
 
+def tallness(height_m: float, s: ArmsSettings) -> float:
+    """Where the height lies between Eq. 2's model users: 0 at H_min (or below), 1 at H_max."""
+    span = s.h_max_m - s.h_min_m
+    if span <= 0:
+        return 0.0
+    return min(max((height_m - s.h_min_m) / span, 0.0), 1.0)
+
+
 def lifts(height_m: float, s: ArmsSettings) -> tuple[float, float]:
-    """Joint 1 of the left and right arm: the right arm sits ``right_lift_offset_deg`` higher."""
-    left = left_shoulder_lift(height_m, s)
-    right_up = left + s.right_lift_offset_deg
+    """Joint 1 of the left and right arm. The paper's pose: the left arm's lift by Eq. 2, the
+    right arm ``right_lift_offset_deg`` higher. ``arm_pass_offset_deg`` more between the two
+    lets the left hand pass under the right forearm behind the person's back (with the
+    paper's 20° it meets it first, docs/arms.md): for the short model user the right arm goes
+    up by it, for the tall one the left arm goes down by it (raising the right arm further
+    there lifts it off the back), shared in proportion between them."""
+    eq2 = left_shoulder_lift(height_m, s)
+    share = tallness(height_m, s)
+    left = eq2 - s.arm_pass_offset_deg * share
+    right_up = eq2 + s.right_lift_offset_deg + s.arm_pass_offset_deg * (1.0 - share)
     return left, math.fmod(360.0 - right_up + 360.0, 360.0)
 
 

@@ -51,6 +51,28 @@ class ArmsSettings:
         6.0, "elbow flexion (joint 3) stops when its 3-reading mean passes this, Nm", lo=0.5
     )
     stop_window: int = setting(3, "torque readings averaged for the contact stop", lo=1, hi=50)
+    arm_clearance_m: float = setting(
+        0.005,
+        "while closing, a joint whose next step inward would leave the two arms closer than "
+        "this stops there (around slim people the hands reach the other arm), m (0: off)",
+        lo=0.0,
+        hi=0.1,
+    )
+    arm_lookahead_deg: float = setting(
+        1.5,
+        "how far ahead inward each closing joint is checked against arm_clearance_m, deg",
+        lo=0.1,
+        hi=10,
+    )
+    arm_pass_offset_deg: float = setting(
+        25.0,
+        "the two arms' lifts lie this much further apart than the paper's "
+        "right_lift_offset_deg, so the left hand passes under the right forearm instead of "
+        "meeting it behind the person's back (the right arm higher for short users, the "
+        "left lower for tall ones), deg (0: the paper's pose; docs/arms.md)",
+        lo=0.0,
+        hi=60,
+    )
     final_offset_deg: float = setting(
         0.0, "a stopped joint's new target lies this far further inward, deg", lo=-5, hi=5
     )

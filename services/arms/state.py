@@ -66,6 +66,8 @@ class Motion:
     """While closing: the joints that have met the body and stopped."""
     stop_detail: dict[str, Scalar] = field(default_factory=dict)
     """Where each stopped joint stopped, and its torque then (for the ``closed`` event)."""
+    paused: np.ndarray = field(default_factory=lambda: np.zeros(SHAPE, dtype=bool))
+    """While closing: the joints held short of the other arm (closing.py's clearance rule)."""
     opens_at_s: float | None = None
     """After an e-stop: when the still arms begin to open."""
 
@@ -74,6 +76,7 @@ class Motion:
         self.waypoints = []
         self.on_body[:] = False
         self.stop_detail = {}
+        self.paused[:] = False
         self.opens_at_s = None
 
 

@@ -49,6 +49,14 @@ SKIN_SOLREF = (0.1, 0.5)
 SKIN_SOLIMP = (0.02, 0.9, 0.1, 0.5, 2.0)
 """Soft contact of foam-padded arms on a clothed person: the impedance grows over 10 cm of
 penetration, so a hug presses about 3 cm in and first touch does not spike the torques."""
+ARM_ARM_SOLREF = (0.02, 1.0)
+ARM_ARM_SOLIMP = (0.9, 0.95, 0.01, 0.5, 2.0)
+"""Contact between the two arms: the wrists and hands are bare metal and the foam on the upper
+arms and forearms is thin where they meet, so this contact is stiffer than the skin's and
+critically damped; a joint pushing an arm into the other stalls within a few millimetres."""
+ARM_ARM_EXCLUDED = frozenset({(1, 1)})
+"""(left link, right link) pairs that never collide: the two first links sit side by side on
+the robot's frame, 8 cm apart, and their capsules' round ends overlap there by construction."""
 TORSO_MASS_KG = 25.0
 TORSO_SWAY_STIFFNESS = 300.0
 """N/m: how strongly the person stands at their place front-to-back (leaning is a force)."""
@@ -56,6 +64,8 @@ TORSO_SWAY_DAMPING = 150.0
 
 
 ARM_CONTYPE, ARM_CONAFFINITY = 1, 2
+"""Arms touch the person and nothing else through these bits: an arm's own links never collide
+with each other (its joints are what keep them apart). Arm-arm contact is explicit pairs."""
 BODY_CONTYPE, BODY_CONAFFINITY = 2, 1 | 4
 CHEST_CONTYPE, CHEST_CONAFFINITY = 4, 2
 
@@ -96,21 +106,32 @@ def _f(values: np.ndarray | tuple[float, ...]) -> str:
     return " ".join(f"{v:.6g}" for v in values)
 
 
-def _link_geoms(arm: str, i: int, row: jaco.DHRow) -> list[str]:
-    """Capsules along the row's d segment (body z) then its a segment (body x)."""
-    radius = LINK_RADIUS_M[i]
-    mass = jaco.LINK_MASS_KG[i]
-    segments = []
+def _segments(row: jaco.DHRow) -> list[tuple[tuple[float, float, float], ...]]:
+    """A link's segments in its body frame: along the row's d (body z), then its a (body x)."""
+    segments: list[tuple[tuple[float, float, float], ...]] = []
     if abs(row.d) > 1e-6:
         segments.append(((0.0, 0.0, 0.0), (0.0, 0.0, row.d)))
     if abs(row.a) > 1e-6:
         segments.append(((0.0, 0.0, row.d), (row.a, 0.0, row.d)))
+    return segments
+
+
+def geom_name(arm: str, link: int, segment: int) -> str:
+    """``left_link1_0``: the capsule of one segment of a (1-based) link."""
+    return f"{arm}_link{link}_{segment}"
+
+
+def _link_geoms(arm: str, i: int, row: jaco.DHRow) -> list[str]:
+    """Capsules along the row's d segment (body z) then its a segment (body x)."""
+    radius = LINK_RADIUS_M[i]
+    mass = jaco.LINK_MASS_KG[i]
+    segments = _segments(row)
     total = sum(math.dist(start, end) for start, end in segments)
     geoms = []
     for k, (start, end) in enumerate(segments):
         length = math.dist(start, end)
         geoms.append(
-            f'<geom name="{arm}_link{i + 1}_{k}" type="capsule" size="{radius:.4g}" '
+            f'<geom name="{geom_name(arm, i + 1, k)}" type="capsule" size="{radius:.4g}" '
             f'fromto="{_f(start)} {_f(end)}" mass="{mass * length / total:.4g}" '
             f'contype="{ARM_CONTYPE}" conaffinity="{ARM_CONAFFINITY}" '
             f'solref="{_f(SKIN_SOLREF)}" solimp="{_f(SKIN_SOLIMP)}" friction="0.6 0.005 0.0001"/>'
@@ -160,6 +181,23 @@ def _actuators_xml() -> str:
     return "\n".join(lines)
 
 
+def _arm_arm_pairs_xml() -> str:
+    """Every capsule of the left arm against every capsule of the right (but the excluded)."""
+    per_link = [(i + 1, k) for i, row in enumerate(jaco.DH) for k in range(len(_segments(row)))]
+    lines = []
+    for left_link, left_k in per_link:
+        for right_link, right_k in per_link:
+            if (left_link, right_link) in ARM_ARM_EXCLUDED:
+                continue
+            lines.append(
+                f'<pair geom1="{geom_name("left", left_link, left_k)}" '
+                f'geom2="{geom_name("right", right_link, right_k)}" condim="3" '
+                f'solref="{_f(ARM_ARM_SOLREF)}" solimp="{_f(ARM_ARM_SOLIMP)}" '
+                'friction="0.3 0.3 0.005 0.0001 0.0001"/>'
+            )
+    return "\n".join(lines)
+
+
 def _torso_xml(torso: Torso) -> str:
     x = CHEST_FRONT_X_M + torso.gap_m + torso.half_depth_m
     size = (torso.half_depth_m, torso.half_width_m, torso.half_length_m)
@@ -173,8 +211,11 @@ def _torso_xml(torso: Torso) -> str:
 </body>"""
 
 
-def build_mjcf(torso: Torso | None) -> str:
-    """The whole world: frame, chest, both arms, and (if someone is there) their torso."""
+def build_mjcf(torso: Torso | None, arm_contact: bool = True) -> str:
+    """The whole world: frame, chest, both arms, and (if someone is there) their torso.
+
+    ``arm_contact`` False lets the arms pass through each other, as the model did before their
+    contact was modelled (kept to measure what that hid)."""
     chest_half = (CHEST_FRONT_X_M / 2 + 0.05, 0.2, 0.3)
     chest_pos = (CHEST_FRONT_X_M - chest_half[0], 0.0, SHOULDER_Z_M - 0.2)
     return f"""
@@ -189,6 +230,9 @@ def build_mjcf(torso: Torso | None) -> str:
     {_arm_xml("right")}
     {_torso_xml(torso) if torso is not None else ""}
   </worldbody>
+  <contact>
+    {_arm_arm_pairs_xml() if arm_contact else ""}
+  </contact>
   <actuator>
     {_actuators_xml()}
   </actuator>

@@ -18,6 +18,7 @@ import numpy as np
 
 from common import jaco
 from sim.arms.model import (
+    ARM_ARM_EXCLUDED,
     ARMS,
     SERVO_GAIN,
     SERVO_INTEGRAL_HZ,
@@ -30,6 +31,13 @@ from sim.arms.torso import Torso
 PARKED_LEFT_DEG = (90.0, 265.0, 180.0, 0.0, 0.0, 0.0)
 """Where the arms are when the simulation starts: hanging at the robot's sides."""
 CONTROL_PERIOD_S = 0.01
+ARM_GAP_SEARCH_M = 0.5
+"""Gaps between the arms are looked for up to this far; wider reads as this."""
+
+
+def _link_of(geom: str) -> int:
+    """``left_link4_0`` → 4."""
+    return int(geom.split("_")[1].removeprefix("link"))
 
 
 def mirrored(left: tuple[float, ...]) -> np.ndarray[Any, Any]:
@@ -56,7 +64,14 @@ class Touch:
 class ArmsWorld:
     """The simulated arms and person; ``step`` advances one 10 ms driver period."""
 
-    def __init__(self, torso: Torso | None = None, seed: int = 0, noise_nm: float = 0.1) -> None:
+    def __init__(
+        self,
+        torso: Torso | None = None,
+        seed: int = 0,
+        noise_nm: float = 0.1,
+        arm_contact: bool = True,
+    ) -> None:
+        self.arm_contact = arm_contact
         self.rng = np.random.default_rng(seed)
         self.noise_nm = noise_nm
         self.torso = torso
@@ -71,7 +86,7 @@ class ArmsWorld:
     def _build(
         self, torso: Torso | None, angles_deg: np.ndarray[Any, Any], vel_dps: np.ndarray[Any, Any]
     ) -> None:
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(torso))
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(torso, self.arm_contact))
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._qadr = np.array(
@@ -84,6 +99,14 @@ class ArmsWorld:
             [[m.actuator(joint_name(a, i) + "_servo").id for i in range(6)] for a in ARMS]
         )
         self._arm_geoms = {g for g in range(m.ngeom) if (m.geom(g).name or "").startswith(ARMS)}
+        self._arm_pairs = [
+            (g, h)
+            for g in sorted(self._arm_geoms)
+            for h in sorted(self._arm_geoms)
+            if m.geom(g).name.startswith("left")
+            and m.geom(h).name.startswith("right")
+            and (_link_of(m.geom(g).name), _link_of(m.geom(h).name)) not in ARM_ARM_EXCLUDED
+        ]
         self._torso_body = m.body("torso").id if torso is not None else -1
         self._torso_geom = m.geom("torso").id if torso is not None else -1
         self._torso_qadr = m.jnt_qposadr[m.joint("torso_x").id] if torso is not None else -1
@@ -179,6 +202,18 @@ class ArmsWorld:
             name = self.model.geom(arm_geoms.pop()).name
             out.append(Touch(name, max(0.0, -float(c.dist)), float(force[0])))
         return out
+
+    def arm_overlap(self) -> tuple[float, str, str]:
+        """How deep the two arms are in each other now (m; negative: the gap between them), and
+        the two capsules nearest each other. Measured on the shapes, so it reads the same
+        whether the arms' contact is modelled or they pass through each other."""
+        deepest = (-ARM_GAP_SEARCH_M, "", "")
+        scratch = np.zeros(6)
+        for g, h in self._arm_pairs:
+            dist = mujoco.mj_geomDistance(self.model, self.data, g, h, ARM_GAP_SEARCH_M, scratch)
+            if -dist > deepest[0]:
+                deepest = (-float(dist), self.model.geom(g).name, self.model.geom(h).name)
+        return deepest
 
     def torso_offset_m(self) -> float:
         """How far the torso has moved back from where the person stood."""

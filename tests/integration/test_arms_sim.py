@@ -44,7 +44,16 @@ def max_depth(rig: Rig, seconds: float) -> float:
 
 @pytest.mark.parametrize(
     ("girth", "height"),
-    [(0.7, 1.40), (1.0, 1.66), (1.3, 1.93), (1.0, 2.00), (1.3, 1.40), (0.7, 1.93)],
+    [
+        (0.7, 1.40),
+        (1.0, 1.66),
+        (1.3, 1.93),
+        (1.0, 2.00),
+        (1.3, 1.40),
+        (0.7, 1.93),
+        (0.6, 1.66),
+        (0.6, 1.93),
+    ],
 )
 def test_arms_close_on_every_torso_and_every_joint_stops_on_contact(
     girth: float, height: float
@@ -65,7 +74,7 @@ def test_arms_close_on_every_torso_and_every_joint_stops_on_contact(
     assert all(((goal - angles) * poses.INWARD)[a, j] > 5.0 for a, j in INVOLVED)
     peak = max(np.abs(entry[4]).max() for entry in rig.log[start:])
     assert peak < S.release_nm
-    # Eq. 2 at this height, the right arm 20° higher
+    # Eq. 2 at this height, the right arm 20° higher, the two further apart by the pass offset
     left, right = poses.lifts(height, S)
     assert angles[0, LIFT] == pytest.approx(left, abs=1.0)
     assert angles[1, LIFT] == pytest.approx(right, abs=1.0)
@@ -75,6 +84,30 @@ def test_arms_close_on_every_torso_and_every_joint_stops_on_contact(
     touching = {t.geom.split("_")[0] for t in world_of(rig).touches()}
     assert touching == {"left", "right"}
     assert max_depth(rig, 0.5) < MAX_DEPTH_M
+    assert closed.detail["reason"] == "contact" and closed.detail["arm_arm"] == ""
+
+
+def test_a_slim_short_person_is_held_by_the_left_arm_the_right_held_short_of_it() -> None:
+    """0.6 m girth at 1.40 m: the right hand reaches the left arm before the right arm presses
+    on the back. The right arm is held 5 mm short of the left (the clearance rule), ``closed``
+    says so, the left arm holds the person in the band, nothing passes through."""
+    rig = sim_rig(Torso(0.6, 1.40))
+    rig.send("invite", "i")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e", height_m=1.40)
+    closed = rig.run_until("closed", 15)
+    assert "released" not in rig.kinds()
+    assert closed.detail["reason"] == "arm_arm"
+    assert closed.detail["arm_arm"] == "right_shoulder,right_elbow"
+    assert "right_shoulder_nm" not in closed.detail and "right_elbow_nm" not in closed.detail
+    assert "left_shoulder_nm" in closed.detail and "left_elbow_nm" in closed.detail
+    assert float(closed.detail["arm_clearance_mm"]) >= 1000 * S.arm_clearance_m
+    held = mean_torques(rig, 1.0)
+    for joint in (SHOULDER, ELBOW):
+        assert BAND_NM[0] <= held[0, joint] <= BAND_NM[1], held
+        assert held[1, joint] < BAND_NM[1], held
+    assert world_of(rig).arm_overlap()[0] < 0.0
+    assert "left" in {t.geom.split("_")[0] for t in world_of(rig).touches()}
 
 
 def test_gestures_on_the_simulated_arms_match_the_paper() -> None:

@@ -84,7 +84,10 @@ def test_invite_while_closing_backs_out_to_the_invitation_but_not_once_closed() 
     rig.send("invite", "i1")
     rig.run_until("invite_reached", 20)
     rig.send("embrace", "e1", height_m=1.7)
-    rig.run(1.5)
+    for _ in range(400):  # the lifts go to the user's height first, then the arms close
+        rig.step()
+        if poses.closure_deg(fake(rig).angles) > 5.0:
+            break
     assert rig.phase() == "closing" and poses.closure_deg(fake(rig).angles) > 2.0
     got = rig.send("invite", "i2")
     assert [e.kind for e in got] == ["accepted"] and rig.phase() == "inviting"

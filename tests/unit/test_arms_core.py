@@ -130,12 +130,32 @@ def test_a_single_spike_does_not_stop_a_joint() -> None:
     assert closed.detail["left_elbow_nm"] < 15.0
 
 
-def test_without_a_body_the_arms_reach_the_goal_and_say_nothing_stopped() -> None:
+def test_without_a_body_the_arms_close_until_they_would_meet_each_other() -> None:
+    """Nobody there: the goal (smaller than any person) lies past the point where the hands
+    reach the other arm, so the arms cannot honestly reach it; the clearance rule holds the
+    joints that would push one arm into the other, and ``closed`` says so (no joint stopped on
+    a body, no torque stop, the arms still apart)."""
     rig = Rig()
     rig.send("invite")
     rig.run_until("invite_reached", 15)
     rig.send("embrace", "e1", height_m=1.66)
     closed = rig.run_until("closed", 40)
+    assert closed.detail["reason"] == "arm_arm" and closed.detail["arm_arm"]
+    assert not any(key.endswith("_nm") for key in closed.detail)
+    assert float(closed.detail["arm_clearance_mm"]) >= 1000 * S.arm_clearance_m
+    goal = poses.embrace_waypoints(1.66, S)[-1]
+    short = ((goal - fake(rig).angles) * poses.INWARD)[:, [SHOULDER, ELBOW]]
+    assert short.max() > 5.0
+
+
+def test_without_the_clearance_rule_nobody_there_means_the_goal() -> None:
+    """The fake arms do not collide: with the rule off the arms reach the goal, nothing stops."""
+    rig = Rig(settings=dataclasses.replace(S, arm_clearance_m=0.0))
+    rig.send("invite")
+    rig.run_until("invite_reached", 15)
+    rig.send("embrace", "e1", height_m=1.66)
+    closed = rig.run_until("closed", 40)
+    assert closed.detail["reason"] == "contact" and closed.detail["arm_arm"] == ""
     assert not any(
         closed.detail[f"{side}_{j}_stopped"]
         for side in ("left", "right")
@@ -147,13 +167,15 @@ def test_without_a_body_the_arms_reach_the_goal_and_say_nothing_stopped() -> Non
 
 @pytest.mark.parametrize("height", [1.40, 1.66, 1.93, 2.00, None])
 def test_the_user_height_sets_the_shoulder_lift_by_eq2(height: float | None) -> None:
+    """Eq. 2 and the right arm's 20° (test_arms_height), the arms further apart by the pass
+    offset so the hands pass each other."""
     rig = Rig()
     closed = rig.embrace(contact=20.0, height_m=height)
     left, right = poses.lifts(height if height is not None else S.default_height_m, S)
     assert fake(rig).angles[0, LIFT] == pytest.approx(left, abs=0.2)
     assert fake(rig).angles[1, LIFT] == pytest.approx(right, abs=0.2)
     assert (360 - fake(rig).angles[1, LIFT]) - fake(rig).angles[0, LIFT] == pytest.approx(
-        20, abs=0.3
+        20 + S.arm_pass_offset_deg, abs=0.3
     )
     assert closed.detail["left_lift_deg"] == pytest.approx(left, abs=0.01)
     accepted = [e for e in rig.events if e.kind == "accepted" and e.detail["command"] == "embrace"]
@@ -349,9 +371,11 @@ def test_commands_outside_the_limits_or_out_of_turn_are_refused_with_a_reason() 
 
 
 def test_a_gesture_that_would_pass_a_joint_limit_is_refused() -> None:
-    rig = Rig()
-    rig.embrace(contact=None)  # nobody there: the left elbow closes to its 40° goal
-    rig.core.s = dataclasses.replace(S, limit_margin_deg=19.0)  # joint 3 allowed 38-322°
+    # nobody there, and the fake arms pass through each other: the left elbow closes to its
+    # 40° goal (the clearance rule, off here, would hold it short of the other arm)
+    rig = Rig(settings=dataclasses.replace(S, arm_clearance_m=0.0))
+    rig.embrace(contact=None)
+    rig.core.s = dataclasses.replace(rig.core.s, limit_margin_deg=19.0)  # joint 3: 38-322°
     got = rig.send("gesture", "g1", gesture="pat")
     assert got[0].kind == "refused"
     assert "left joint 3 would go to 37.0°, outside 38-322°" in str(got[0].detail["reason"])
@@ -527,7 +551,10 @@ def test_a_lean_back_while_closing_lets_go_at_once() -> None:
     rig.send("invite", "i")
     rig.run_until("invite_reached", 20)
     rig.send("embrace", "e", height_m=1.66)
-    rig.run(1.5)
+    for _ in range(400):  # the lifts go to the user's height first, then the arms close
+        rig.step()
+        if poses.closure_deg(arms.angles) > 10.0:
+            break
     assert rig.phase() == "closing" and poses.closure_deg(arms.angles) > 5.0
     closure = poses.closure_deg(arms.angles)
     over = len(rig.log)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.arms import poses
+from services.arms.settings import ArmsSettings
 from sim.arms.failsafe import HOLD_AFTER_S, OPEN_AFTER_S, OPEN_DPS, driver_velocity
 from sim.arms.torso import Torso
 from sim.arms.world import ArmsWorld
@@ -44,9 +45,11 @@ def test_arms_at_rest_or_open_do_not_move() -> None:
 
 
 def test_a_silent_driver_lets_a_held_person_go_in_the_physics() -> None:
-    """A closed embrace, no controller: the simulated driver alone frees the torso."""
+    """A closed embrace, no controller: the simulated driver alone frees the torso. The arms
+    start from the embrace's own pose (the right arm 20° higher, Eq. 2): from the level hug
+    request pose the two arms, which collide, would meet each other before the torso."""
     world = ArmsWorld(Torso(1.0, 1.70))
-    start = poses.HUG_REQUEST.copy()
+    start = poses.embrace_waypoints(1.70, ArmsSettings())[0]
     world.set_angles(start)
     for _ in range(400):  # close on the torso at 20°/s, as the controller would
         angles = world.joint_state().angles_deg

@@ -1,4 +1,4 @@
-"""Eq. 2 height adaptation, the right arm's +20°, and the poses' limits."""
+"""Eq. 2 height adaptation, the right arm's +20° (plus the pass offset), and the poses' limits."""
 
 from __future__ import annotations
 
@@ -27,9 +27,25 @@ def right_lift_up(raw: float) -> float:
     [(1.40, eq2(1.40)), (1.66, eq2(1.66)), (1.93, eq2(1.93)), (2.00, eq2(1.93)), (1.2, eq2(1.4))],
 )
 def test_left_shoulder_lift_follows_eq2_clamped(height: float, expected: float) -> None:
-    left, right = poses.lifts(height, S)
+    """The paper's pose (no pass offset): the left lift by Eq. 2, the right arm 20° higher."""
+    left, right = poses.lifts(height, dataclasses.replace(S, arm_pass_offset_deg=0.0))
     assert left == pytest.approx(expected)
     assert right_lift_up(right) == pytest.approx(left + 20.0)
+    assert poses.left_shoulder_lift(height, S) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    ("height", "right_up", "left_down"),
+    [(1.40, 1.0, 0.0), (1.2, 1.0, 0.0), (1.665, 0.5, 0.5), (1.93, 0.0, 1.0), (2.00, 0.0, 1.0)],
+)
+def test_the_pass_offset_raises_the_right_arm_for_short_users_lowers_the_left_for_tall(
+    height: float, right_up: float, left_down: float
+) -> None:
+    left, right = poses.lifts(height, S)
+    paper = poses.left_shoulder_lift(height, S)
+    assert left == pytest.approx(paper - left_down * S.arm_pass_offset_deg)
+    assert right_lift_up(right) == pytest.approx(paper + 20.0 + right_up * S.arm_pass_offset_deg)
+    assert right_lift_up(right) - left == pytest.approx(20.0 + S.arm_pass_offset_deg)
 
 
 def test_eq2_end_points_are_the_model_users_angles() -> None:
