@@ -137,7 +137,7 @@ def _on_ready(state: HugMemory, t: float) -> Out:
 def _on_user(state: HugMemory, ev: UserSeen) -> Out:
     changed = ev.present and ev.track_id != state.track_id
     if changed and _someone_else_while_user_at_chest(state, ev):
-        return state, []
+        return replace(state, lost_at_chest=True), []
     in_space = ev.present and ev.in_personal_space
     rising = ev.present and ev.approaching and not state.user_approaching
     state = replace(
@@ -170,13 +170,15 @@ def _on_user(state: HugMemory, ev: UserSeen) -> Out:
 
 
 def _someone_else_while_user_at_chest(state: HugMemory, ev: UserSeen) -> bool:
-    """While closing on a user who reached the chest (and so left the camera's view), a new
-    track out beyond reach is someone else in the room, not the user changing: it is not
-    attended for this hug (closing on the user goes on; the closing timeout still holds)."""
+    """While closing on a user who reached the chest (and so left the camera's view, or is
+    about to), a new track out beyond reach is someone else in the room, not the user
+    changing: it is not attended for this hug (closing on the user goes on; the closing
+    timeout still holds). Vision may switch to that track without reporting the user gone."""
     return (
         state.phase is Phase.CLOSING
         and state.settings.consent_rules
-        and state.lost_at_chest
+        and not state.contact
+        and (state.lost_at_chest or approach.arrived(state.approach, ev.t, state.settings))
         and ev.distance_m is not None
         and ev.distance_m > state.settings.reach_m
     )

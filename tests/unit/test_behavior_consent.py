@@ -217,6 +217,17 @@ def test_someone_else_beyond_reach_while_the_user_is_at_the_chest_changes_nothin
     assert reasons(cmds) == ["user_changed"]  # someone new inside reach: stop, say so
 
 
+def test_vision_switching_from_the_user_at_the_chest_to_someone_beyond_reach_changes_nothing() -> (
+    None
+):
+    """Vision may go from the user, last seen at 0.63 m, straight to a passer-by behind them."""
+    state, t = closing()
+    state, _ = run(state, list(walk(t, 0.9, 0.63, 1.0)))
+    frames = [frame(t + 0.5 + 0.3 * i, 1.45, track=PASSER) for i in range(10)]
+    state, cmds = run(state, frames)
+    assert not arm(cmds) and state.phase is Phase.CLOSING
+
+
 def test_hands_on_the_back_end_the_checks_of_the_approach() -> None:
     """Contact while closing: the user is hugging, standing still or not."""
     state, t = closing()
