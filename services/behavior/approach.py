@@ -69,6 +69,11 @@ def hesitation(a: Approach, t: float, distance_m: float, rules: HugRules) -> str
     return None
 
 
+def at_chest(a: Approach | None, rules: HugRules) -> bool:
+    """Last seen inside ``arrived_m``: at the robot."""
+    return a is not None and a.last_m <= rules.arrived_m
+
+
 def arrived(a: Approach | None, t: float, rules: HugRules) -> bool:
     """Last seen at the robot, or inside reach still walking in (progress within ``stall_s``):
     losing sight of them there is expected, they are too close for the camera (a 1.35 m
@@ -77,4 +82,4 @@ def arrived(a: Approach | None, t: float, rules: HugRules) -> bool:
     if a is None:
         return False
     walking_in = a.last_m <= rules.reach_m and t - a.progress_t < rules.stall_s
-    return a.last_m <= rules.arrived_m or walking_in
+    return at_chest(a, rules) or walking_in

@@ -170,17 +170,16 @@ def _on_user(state: HugMemory, ev: UserSeen) -> Out:
 
 
 def _someone_else_while_user_at_chest(state: HugMemory, ev: UserSeen) -> bool:
-    """While closing on a user who reached the chest (and so left the camera's view, or is
-    about to), a new track out beyond reach is someone else in the room, not the user
-    changing: it is not attended for this hug (closing on the user goes on; the closing
-    timeout still holds). Vision may switch to that track without reporting the user gone."""
+    """While closing on a user who reached the chest (seen inside ``arrived_m``, or lost from
+    view as they came in: ``lost_at_chest``), a new track is someone else in the room (a passer-by behind them) or the user
+    found again under a new id, never a reason to stop: what the arms close on is whoever
+    stands at the chest, and the closing timeout still holds. Vision may switch to that
+    track without reporting the user gone. Before arrival a new track does stop the embrace."""
     return (
         state.phase is Phase.CLOSING
         and state.settings.consent_rules
         and not state.contact
-        and (state.lost_at_chest or approach.arrived(state.approach, ev.t, state.settings))
-        and ev.distance_m is not None
-        and ev.distance_m > state.settings.reach_m
+        and (state.lost_at_chest or approach.at_chest(state.approach, state.settings))
     )
 
 

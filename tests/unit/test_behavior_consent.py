@@ -202,7 +202,7 @@ def test_a_user_lost_from_view_while_walking_in_inside_reach_is_still_closed_on(
     assert not arm(cmds) and state.phase is Phase.CLOSING
 
 
-def test_someone_else_beyond_reach_while_the_user_is_at_the_chest_changes_nothing() -> None:
+def test_someone_else_while_the_user_is_at_the_chest_changes_nothing() -> None:
     """The user out of view at the chest, vision attends a passer-by across the room: still
     the same hug, and the passer's walk is not read as the user's."""
     state, t = closing()
@@ -213,8 +213,14 @@ def test_someone_else_beyond_reach_while_the_user_is_at_the_chest_changes_nothin
     assert state.track_id == USER
     state, cmds = step(state, UserGone(t + 2.3))  # the passer gone too: the user is still here
     assert not arm(cmds) and state.phase is Phase.CLOSING
-    state, cmds = step(state, frame(t + 2.5, 0.8, track=PASSER))
-    assert reasons(cmds) == ["user_changed"]  # someone new inside reach: stop, say so
+    state, cmds = step(state, frame(t + 2.5, 1.05, track=PASSER))
+    assert not arm(cmds)  # a passer-by just inside reach behind the user (seen at 1.11 m)
+
+
+def test_a_new_track_before_the_user_arrived_stops_the_embrace() -> None:
+    state, t = closing()
+    state, cmds = step(state, frame(t + 0.3, 1.6, track=PASSER))
+    assert reasons(cmds) == ["user_changed"] and state.phase is Phase.INVITING
 
 
 def test_vision_switching_from_the_user_at_the_chest_to_someone_beyond_reach_changes_nothing() -> (
