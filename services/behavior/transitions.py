@@ -170,11 +170,12 @@ def _on_user(state: HugMemory, ev: UserSeen) -> Out:
 
 
 def _someone_else_while_user_at_chest(state: HugMemory, ev: UserSeen) -> bool:
-    """While closing on a user who reached the chest (seen inside ``arrived_m``, or lost from
-    view as they came in: ``lost_at_chest``), a new track is someone else in the room (a passer-by behind them) or the user
-    found again under a new id, never a reason to stop: what the arms close on is whoever
-    stands at the chest, and the closing timeout still holds. Vision may switch to that
-    track without reporting the user gone. Before arrival a new track does stop the embrace."""
+    """While closing on a user who reached the chest (seen inside ``arrived_m``, or lost
+    from view as they came in: ``lost_at_chest``), a new track is someone else in the room
+    (a passer-by behind them) or the user found again under a new id, never a reason to
+    stop: what the arms close on is whoever stands at the chest, and the closing timeout
+    still holds. Vision may switch to that track without reporting the user gone. Before
+    arrival a new track does stop the embrace."""
     return (
         state.phase is Phase.CLOSING
         and state.settings.consent_rules
