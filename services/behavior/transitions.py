@@ -174,13 +174,21 @@ def _someone_else_while_user_at_chest(state: HugMemory, ev: UserSeen) -> bool:
     from view as they came in: ``lost_at_chest``), a new track is someone else in the room
     (a passer-by behind them) or the user found again under a new id, never a reason to
     stop: what the arms close on is whoever stands at the chest, and the closing timeout
-    still holds. Vision may switch to that track without reporting the user gone. Before
-    arrival a new track does stop the embrace."""
+    still holds. So is a new track behind a user still walking in inside reach (farther
+    than their last distance by ``retreat_m``): a short visitor leaves the image about
+    0.9 m away, and vision may go from them straight to a passer-by behind them without
+    reporting them gone. Any other new track stops the embrace (``user_changed``)."""
+    s = state.settings
+    if state.phase is not Phase.CLOSING or not s.consent_rules or state.contact:
+        return False
+    if state.lost_at_chest or approach.at_chest(state.approach, s):
+        return True
+    walk = state.approach
     return (
-        state.phase is Phase.CLOSING
-        and state.settings.consent_rules
-        and not state.contact
-        and (state.lost_at_chest or approach.at_chest(state.approach, state.settings))
+        walk is not None
+        and approach.arrived(walk, ev.t, s)
+        and ev.distance_m is not None
+        and ev.distance_m >= walk.last_m + s.retreat_m
     )
 
 

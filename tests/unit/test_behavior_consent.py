@@ -217,10 +217,19 @@ def test_someone_else_while_the_user_is_at_the_chest_changes_nothing() -> None:
     assert not arm(cmds)  # a passer-by just inside reach behind the user (seen at 1.11 m)
 
 
-def test_a_new_track_before_the_user_arrived_stops_the_embrace() -> None:
+def test_someone_stepping_between_the_user_and_the_robot_stops_the_embrace() -> None:
     state, t = closing()
-    state, cmds = step(state, frame(t + 0.3, 1.6, track=PASSER))
+    state, cmds = step(state, frame(t + 0.3, 0.75, track=PASSER))
     assert reasons(cmds) == ["user_changed"] and state.phase is Phase.INVITING
+
+
+def test_vision_going_from_a_walking_in_user_to_a_passer_behind_them_changes_nothing() -> None:
+    """A 1.35 m visitor last seen at 0.87 m, coming in; vision then attends a passer-by
+    crossing 1.45 m away behind them, never reporting the visitor gone."""
+    state, t = closing()
+    frames = [frame(t + 0.2 + 0.2 * i, 1.45, track=PASSER) for i in range(8)]
+    state, cmds = run(state, frames)
+    assert not arm(cmds) and state.phase is Phase.CLOSING
 
 
 def test_vision_switching_from_the_user_at_the_chest_to_someone_beyond_reach_changes_nothing() -> (
