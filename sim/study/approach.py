@@ -102,7 +102,6 @@ class _Room:
     def __init__(self, case: ApproachCase, seed: int) -> None:
         self.visitor = Visitor(Body(case.height_m, case.build))
         self.passers: list[Visitor] = []
-        self.rng = np.random.default_rng([seed, 3])
         self.camera = CameraSim(self.scenario(), rate_hz=15.0, noise=NoiseModel(), seed=seed)
 
     def scenario(self) -> Scenario:
@@ -218,10 +217,9 @@ def _answer(
 def _whom(robot: LockstepRobot, room: _Room, t: float) -> Whom:
     """Whom vision attended in the last frame before ``t``."""
     seen = [s for s in robot.journal.seen if s.t <= t + 1e-9]
-    if not seen or seen[-1].track_id < 0 or seen[-1].x_m is None or seen[-1].z_m is None:
+    last = seen[-1] if seen else None
+    if last is None or last.track_id < 0 or last.x_m is None or last.z_m is None:
         return "nobody"
-    last = seen[-1]
-    assert last.x_m is not None and last.z_m is not None
     near = min(
         ((math.dist((x, z), (last.x_m, last.z_m)), who) for who, x, z in room.positions(last.t)),
         default=(math.inf, "nobody"),
