@@ -7,11 +7,33 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.model_cache import cached_model
 from tests.helpers.procs import Procs, free_port, loopback_env, processes
 
 # The Docker stage (tests/docker) needs root and an engine of its own: scripts/docker-test
 # runs it; the plain test command leaves it out.
 collect_ignore = [] if os.environ.get("HUGGIEBOT_DOCKER_TEST") == "1" else ["docker"]
+
+TIERS = ("unit", "service", "robot", "docker")
+"""Every test declares its cost with exactly one of these markers (pyproject.toml says what
+each means); ``scripts/check --fast`` runs the first two."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """A test without a tier, or with two, stops the run before anything starts."""
+    wrong = []
+    for item in items:
+        tiers = sorted({m.name for m in item.iter_markers() if m.name in TIERS})
+        if len(tiers) != 1:
+            wrong.append(f"  {item.nodeid}: {', '.join(tiers) or 'no tier'}")
+    if wrong:
+        shown = "\n".join(wrong[:20]) + (
+            f"\n  ... and {len(wrong) - 20} more" if len(wrong) > 20 else ""
+        )
+        raise pytest.UsageError(
+            f"{len(wrong)} tests need exactly one tier marker ({', '.join(TIERS)}; "
+            f"pyproject.toml's [tool.pytest.ini_options] markers say which):\n{shown}"
+        )
 
 
 @pytest.fixture
@@ -26,13 +48,18 @@ def bus_env(bus_port: int) -> dict[str, str]:
 
 
 @pytest.fixture(scope="session")
-def gesture_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A small gesture model trained once on a simulated corpus, for the perception tests."""
-    from sim.default_model import train_on_simulated_corpus
+def gesture_model() -> Path:
+    """A small gesture model trained on a simulated corpus, for the perception tests: once per
+    recipe on this machine, then read from the cache (tests/helpers/model_cache.py)."""
+    from sim.default_model import model_problem, train_on_simulated_corpus
 
-    path = tmp_path_factory.mktemp("model") / "gesture.onnx"
-    return train_on_simulated_corpus(
-        path, users=8, seed=11, trees=40, data_sha="test", protocol="test", notes=""
+    recipe: dict[str, object] = dict(
+        users=8, seed=11, trees=40, data_sha="test", protocol="test", notes=""
+    )
+    return cached_model(
+        recipe,
+        lambda path: train_on_simulated_corpus(path, **recipe),  # type: ignore[arg-type]
+        lambda path: model_problem(path) is None,
     )
 
 

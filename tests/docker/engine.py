@@ -155,8 +155,34 @@ def folder_from(container: object, path: str, into: Path) -> Path:
     """A folder copied out of a container (``docker cp``), e.g. the certificates volume."""
     stream, _ = container.get_archive(path)  # type: ignore[attr-defined]
     with tarfile.open(fileobj=io.BytesIO(b"".join(stream))) as tar:
-        tar.extractall(into, filter="data")
+        extract_plain(tar, into)
     return into / Path(path).name
+
+
+def extract_plain(tar: tarfile.TarFile, into: Path) -> None:
+    """Only folders and plain files, each inside ``into``, with no set-id bits: what
+    ``filter="data"`` allows, done by hand because that filter came in Python 3.11.4 and the
+    project promises 3.11.0. Anything else (a link, a device, a path out of ``into``) is refused
+    before a byte is written."""
+    root = into.resolve()
+    members = tar.getmembers()
+    for member in members:
+        target = (root / member.name).resolve()
+        if not (member.isfile() or member.isdir()):
+            raise ValueError(f"refusing {member.name!r}: not a plain file or folder")
+        if target != root and root not in target.parents:
+            raise ValueError(f"refusing {member.name!r}: outside {root}")
+    for member in members:
+        target = root / member.name
+        if member.isdir():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        source = tar.extractfile(member)
+        assert source is not None  # a plain file always has its bytes
+        with source, open(target, "wb") as out:
+            shutil.copyfileobj(source, out)
+        target.chmod(member.mode & 0o777)
 
 
 def wait_for(

@@ -14,6 +14,8 @@ from sim.arms.torso import Torso
 from tests.helpers.arms_rig import sim_rig, world_of
 from tests.helpers.fake_arms import Rig
 
+pytestmark = pytest.mark.unit
+
 S = ArmsSettings()
 BAND_NM = (0.5, 0.75 * S.release_nm)
 """A closed embrace presses on the person (above 0.5 Nm on each involved joint) and stays well

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import inspect
 
+import pytest
+
 from common import access
 from common.keys import ROOT, Keys
 from common.messages import ARMS
+
+pytestmark = pytest.mark.unit
 
 ROBOT = "huggie"
 KEYS = Keys(ROBOT)

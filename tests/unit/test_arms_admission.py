@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
+
 from services.arms import poses
 from services.arms.admission import MEMORY, CommandGate
 from tests.helpers.fake_arms import FakeArms, Rig
+
+pytestmark = pytest.mark.unit
 
 NOW = 1_800_000_000.0
 

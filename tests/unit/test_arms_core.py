@@ -21,6 +21,8 @@ from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
 from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
 
+pytestmark = pytest.mark.unit
+
 S = ArmsSettings()
 
 

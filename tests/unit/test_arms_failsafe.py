@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from services.arms import poses
 from services.arms.settings import ArmsSettings
 from sim.arms.failsafe import HOLD_AFTER_S, OPEN_AFTER_S, OPEN_DPS, driver_velocity
 from sim.arms.torso import Torso
 from sim.arms.world import ArmsWorld
+
+pytestmark = pytest.mark.unit
 
 CLOSED = poses.HUG_REQUEST.copy()
 CLOSED[:, 1:3] += 30.0 * poses.INWARD[:, 1:3]

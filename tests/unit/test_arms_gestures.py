@@ -9,6 +9,8 @@ from services.arms import gestures
 from services.arms.limits import VELOCITY_LIMITS
 from services.arms.poses import INWARD
 
+pytestmark = pytest.mark.unit
+
 DURATION = 2.0
 
 

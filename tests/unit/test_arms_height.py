@@ -10,6 +10,8 @@ from services.arms import poses
 from services.arms.limits import outside_limits
 from services.arms.settings import ArmsSettings
 
+pytestmark = pytest.mark.unit
+
 S = ArmsSettings()
 
 

@@ -11,6 +11,8 @@ from common.config import ConfigError
 from services.arms.loop import FixedRateLoop
 from services.arms.settings import ArmsSettings, check
 
+pytestmark = pytest.mark.unit
+
 
 class FakeClock:
     """Time moves only when the loop sleeps (or a tick takes long)."""

@@ -7,6 +7,8 @@ import pytest
 
 from services.arms.motion import JerkLimitedReference, joint_delta, stop_distance
 
+pytestmark = pytest.mark.unit
+
 DT = 0.01
 
 

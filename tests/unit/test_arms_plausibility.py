@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from services.arms import poses
 from services.arms.plausibility import PlausibilityCheck
+
+pytestmark = pytest.mark.unit
 
 ZERO = np.zeros(6)
 START = poses.HUG_REQUEST[0].copy()

@@ -6,12 +6,15 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from services.arms import poses
 from services.arms.limits import ELBOW, INVOLVED
 from services.arms.release import ReleaseThreshold
 from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
+
+pytestmark = pytest.mark.unit
 
 S = ArmsSettings()
 RIGHT_ELBOW = (1, ELBOW)

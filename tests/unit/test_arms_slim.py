@@ -16,6 +16,8 @@ from sim.arms.torso import Torso
 from sim.arms.world import ArmsWorld
 from tests.helpers.arms_rig import sim_rig, world_of
 
+pytestmark = pytest.mark.unit
+
 S = ArmsSettings()
 MAX_OVERLAP_M = 0.003
 """A few millimetres: the stiff arm-arm contact, nothing passing through."""

@@ -31,6 +31,8 @@ from services.behavior.core import (
 from services.behavior.settings import BehaviorSettings, hug_rules
 from tests.helpers.behavior_script import PAPER, arm, feed
 
+pytestmark = pytest.mark.unit
+
 OURS = HugRules()
 V3 = HugRules.paper()
 FPS = 3.0  # vision's rate on the robot's two cores (2-3 frames a second)

@@ -73,6 +73,8 @@ from tests.helpers.behavior_script import (
     seen,
 )
 
+pytestmark = pytest.mark.unit
+
 ONLY_PAT = (0.0, 0.0, 10.0, 0.0)
 GUARD0 = HugRules(regrip_guard_s=0.0)
 NO_STALE = HugRules(stale_after_s=0.0)

@@ -18,6 +18,8 @@ from scipy.stats import chisquare
 from services.behavior import eq3
 from services.behavior.eq3 import GESTURES, Gesture, ResponseModel
 
+pytestmark = pytest.mark.unit
+
 # PAPER.md §4, rows = detected user action, columns = robot gesture (hold, rub, pat, squeeze).
 PUBLISHED: dict[Gesture, tuple[float, ...]] = {
     "hold": (0.11, 0.22, 0.10, 0.57),

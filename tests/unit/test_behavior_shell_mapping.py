@@ -38,6 +38,8 @@ from tests.helpers.behavior_world import (
     user_observation,
 )
 
+pytestmark = pytest.mark.unit
+
 PAPER = eq3.load_model()
 
 # ---------------------------------------------------------------------------- messages → events

@@ -43,6 +43,8 @@ from tests.helpers.behavior_script import (
     released,
 )
 
+pytestmark = pytest.mark.unit
+
 WIZ = HugRules(wizard=True, stale_after_s=0.0)  # these hugs send no perception stream
 
 

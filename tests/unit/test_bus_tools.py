@@ -49,6 +49,8 @@ from common.tools.bus_taps import no_match_note
 from common.tools.bus_wire import Header, peek, senders_of
 from tests.unit.test_messages import message_strategy
 
+pytestmark = pytest.mark.unit
+
 T = 1_700_000_000.25
 KEY = "huggiebot/huggie/x"
 

@@ -13,6 +13,8 @@ from common import certs
 from common.bus import zenoh_config
 from common.config import BusSettings, ConfigError, Source, load
 
+pytestmark = pytest.mark.unit
+
 
 def test_a_folder_has_a_ca_and_one_certificate_per_identity(tmp_path: Path) -> None:
     written = certs.make_folder(tmp_path, ["router", "behavior"], ["localhost", "127.0.0.1"])

@@ -15,6 +15,8 @@ from tests.helpers import board_reader
 from tests.helpers.board_reader import READ_TIMEOUT_S, read_lines
 from tests.helpers.procs import wait_until
 
+pytestmark = pytest.mark.unit
+
 
 def ramp() -> Iterator[tuple[float, int]]:
     for i in itertools.count(1):

@@ -14,6 +14,8 @@ from common.config import BusSettings, ConfigError, LogSettings, Source, load, s
 from common.keys import InvalidKeyError, Keys
 from common.runtime import Option, Service, ServiceSettings, ServiceSpec
 
+pytestmark = pytest.mark.unit
+
 
 def bus(env: dict[str, str] | None = None, file: Path | None = None, **over: str) -> BusSettings:
     source = Source(file=file, env=env or {}, overrides={"bus": over}, overrides_are_text=True)

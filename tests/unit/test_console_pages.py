@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from common import messages as msg
 from services.console.pages import ChestBatch, Requests, gesture_page
+
+pytestmark = pytest.mark.unit
 
 
 def reply(seq: int, operator: str = "ana", accepted: bool = False) -> msg.WizardReply:

@@ -35,6 +35,8 @@ from sim.touch.person import NoiseTiming
 from sim.touch.populations import POPULATIONS, population
 from sim.touch.stats import BASELINE_SAMPLES
 
+pytestmark = pytest.mark.unit
+
 
 def _same_corpus(a: Corpus, b: Corpus) -> None:
     assert a.seed == b.seed

@@ -23,6 +23,8 @@ from sim.touch.model import HugTrace, simulate_hug
 from sim.touch.person import sample_person
 from sim.touch.script import natural_hug_script
 
+pytestmark = pytest.mark.unit
+
 KEYS = Keys("huggie")
 T0 = 1_700_000_000.0
 RATE = 45.0

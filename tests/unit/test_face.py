@@ -17,6 +17,8 @@ from services.face.expression import EXPRESSIONS, UNKNOWN, expression_of, gaze_o
 from services.face.voice import FRAME_S, Voice, VoiceError, envelope, estimate
 from tests.helpers.sample_messages import sample_message
 
+pytestmark = pytest.mark.unit
+
 STATES = ("idle", "inviting", "closing", "embraced", "hugging", "robot_gesture", "squeezing")
 
 

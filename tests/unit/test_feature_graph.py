@@ -25,6 +25,8 @@ from services.perception.model_file import FOREST_OP, TRUSTED_OPS
 from services.perception.recordings import Recording, read_recordings
 from sim.touch.corpus import write_corpus
 
+pytestmark = pytest.mark.unit
+
 RTOL = ATOL_OF_SCALE = 1e-6
 GRID = ((36, 31), (50, 37), (75, 25), (100, 12))
 

@@ -17,6 +17,8 @@ from common.codec import DecodeError, pack, unpack
 from common.fields import Array, Bool, Check, Int, List, Mapping, Optional, Real, Text, Tuple
 from common.messages import ChestSample, DepthFrame, Message, decode_any, message_types
 
+pytestmark = pytest.mark.unit
+
 TYPES = sorted(message_types().items())
 
 

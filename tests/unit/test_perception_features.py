@@ -8,6 +8,8 @@ from scipy import stats
 
 from services.perception.features import FEATURE_NAMES, N_FEATURES, RATE_HZ, extract
 
+pytestmark = pytest.mark.unit
+
 
 def reference(window: np.ndarray) -> dict[str, float]:
     """Each feature computed the obvious way (slow, one window)."""

@@ -25,6 +25,8 @@ from services.perception.model_file import (
 )
 from tests.helpers.model_files import meta, save_forest
 
+pytestmark = pytest.mark.unit
+
 CLASSES = ("hold", "pat", "rub", "squeeze")
 
 

@@ -27,6 +27,8 @@ from sim.touch.person import sample_person
 from sim.touch.script import instructed_hug_script
 from sim.touch.sensors import SensorSpec
 
+pytestmark = pytest.mark.unit
+
 AGREEMENT = 0.90
 ACTIONS = (Action.RUB, Action.PAT, Action.SQUEEZE)
 

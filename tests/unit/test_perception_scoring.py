@@ -46,6 +46,8 @@ from tests.helpers.gesture_truth import (
 )
 from tests.helpers.model_files import meta, save_forest
 
+pytestmark = pytest.mark.unit
+
 ACTIONS = (Action.PAT, Action.SQUEEZE)
 SEED = 2024  # the hugs of tests/integration/test_perception_pipeline.py
 

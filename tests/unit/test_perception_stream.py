@@ -5,10 +5,13 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 
 from services.perception.dataset import find_hug, label_segments, segment
 from services.perception.recordings import Interval, Recording
 from services.perception.stream import ChestStream, Contact, Window
+
+pytestmark = pytest.mark.unit
 
 
 def hug_signal(n: int = 600, on: int = 100, off: int = 500, rise: float = 60.0) -> np.ndarray:

@@ -25,6 +25,8 @@ from services.perception.training import (
 from sim.calibrate import CalibrationPoint, Knobs, nearest
 from sim.touch.corpus import write_corpus
 
+pytestmark = pytest.mark.unit
+
 
 def test_every_user_is_in_exactly_one_test_fold() -> None:
     users = [f"P{i:02d}" for i in range(1, 8)] * 3

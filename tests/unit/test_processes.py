@@ -13,6 +13,8 @@ import pytest
 
 from common import processes
 
+pytestmark = pytest.mark.unit
+
 PY = sys.executable
 
 

@@ -25,6 +25,8 @@ from common.recording import (
 from common.schemas import message_schema
 from common.tools.record_tally import GapsPerKey, Tally
 
+pytestmark = pytest.mark.unit
+
 T0 = 1_800_000_000.0
 CHEST = "huggiebot/huggie/chest/sample"
 

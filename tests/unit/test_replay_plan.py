@@ -9,6 +9,8 @@ from common.recording import LIVELINESS, NS, Record, classify, liveliness_payloa
 from common.replay_plan import ReplayOptions, plan
 from tests.helpers.sample_messages import sample_message
 
+pytestmark = pytest.mark.unit
+
 T0 = 1_800_000_000.0
 
 

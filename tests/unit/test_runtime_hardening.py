@@ -50,6 +50,8 @@ from common.runtime import EXIT_FAILED, PRIORITY_INBOX, Inbox, Service, ServiceS
 from tests.helpers.procs import wait_until
 from tests.unit.test_messages import strategy
 
+pytestmark = pytest.mark.unit
+
 TYPES = sorted(message_types().items())
 NOW = time.time()
 

@@ -47,6 +47,8 @@ from tests.unit import (
 )
 from tests.unit.test_runtime_hardening import fake  # noqa: F401 (the fixture, for the runtime rules)
 
+pytestmark = pytest.mark.unit
+
 
 @dataclass(frozen=True)
 class Rule:

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from sim.scenario import parse
 from sim.scenario.outcome import Embrace, Facts, Released, check
+
+pytestmark = pytest.mark.unit
 
 ORDINARY = """
 [scenario]

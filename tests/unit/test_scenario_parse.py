@@ -8,6 +8,8 @@ import pytest
 
 from sim.scenario import Acceptance, Ending, ScenarioError, load_all, parse
 
+pytestmark = pytest.mark.unit
+
 GOOD = """
 [scenario]
 name = "passer in front"

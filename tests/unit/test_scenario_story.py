@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from sim.scenario import parse
 from sim.world import Stage, Story, fit_script, timeline_script
+
+pytestmark = pytest.mark.unit
 
 INVITE = "Can I have a hug, please?"
 

@@ -14,6 +14,8 @@ from services.sensor.protocol import Fault, format_line, header_line
 from services.sensor.settings import SensorSettings
 from services.sensor.timing import WRAP_MS, BoardClock, RateMeter
 
+pytestmark = pytest.mark.unit
+
 
 def host(clock: BoardClock, ms: int, arrival: float) -> float:
     """A line the clock must take (not an old one)."""

@@ -21,6 +21,8 @@ from services.sensor.protocol import (
     parse_line,
 )
 
+pytestmark = pytest.mark.unit
+
 FIRMWARE = Path(__file__).parents[2] / "services" / "sensor" / "firmware" / "huggiechest"
 
 

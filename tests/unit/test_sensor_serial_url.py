@@ -18,6 +18,8 @@ from services.sensor.serial_source import SerialLines, port_problem, waiting
 from services.sensor.settings import SensorSettings
 from tests.helpers.procs import wait_until
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.mark.parametrize(
     "port",

@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from common.fields import Scalar
 from common.messages import (
     ArmEvent,
@@ -17,6 +19,8 @@ from common.messages import (
     WizardReply,
 )
 from sim.narration import ChildExit, Narrator, VisitorLeft, summary_lines
+
+pytestmark = pytest.mark.unit
 
 T0 = 1_000_000.0
 

@@ -5,7 +5,11 @@ from __future__ import annotations
 from datetime import datetime
 from pathlib import Path
 
+import pytest
+
 from sim.run_folder import MARKER, Entry, create, release, run_name, to_delete
+
+pytestmark = pytest.mark.unit
 
 
 def run(name: str) -> Entry:

@@ -10,6 +10,8 @@ from sim.touch.person import sample_person
 from sim.touch.script import ONE_GESTURE_CHOICES, one_gesture_script
 from sim.world import AT_ROBOT_M, LEAN_MAX_N, TOUCH_HZ, Pace, Stage, Story
 
+pytestmark = pytest.mark.unit
+
 
 def run_until(story: Story, stage: Stage, t: float, limit: float, step: float = 0.1) -> float:
     while story.stage is not stage:

@@ -7,6 +7,8 @@ import pytest
 
 from sim.study.approach import ApproachCase, run_approach
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.mark.parametrize("paper_mode", [False, True])
 def test_a_visitor_who_walks_up_is_embraced_as_themselves_at_their_height(

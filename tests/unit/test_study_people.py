@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sim.study.people import (
     OPERATOR_REACTION_S,
@@ -14,6 +15,8 @@ from sim.study.people import (
 )
 from sim.touch.corpus import study_plan
 from sim.touch.labels import Action
+
+pytestmark = pytest.mark.unit
 
 
 def test_validation_plans_have_the_three_phases_in_latin_square_order() -> None:

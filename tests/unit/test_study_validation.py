@@ -20,7 +20,10 @@ from sim.study.people import HugPlan
 from sim.study.report import FIGURES, write_report
 from sim.study.validation import accuracy, onsets, run_validation, summarize
 
-pytestmark = pytest.mark.timeout(300)  # a trained model and minutes of simulated hugs
+pytestmark = [
+    pytest.mark.unit,
+    pytest.mark.timeout(300),
+]  # a trained model and minutes of simulated hugs
 
 
 def _two(plans: list[HugPlan]) -> list[HugPlan]:

@@ -37,6 +37,8 @@ from sim.touch.ambient import room_sound_rms
 from sim.touch.person import NoiseTiming, Room
 from sim.touch.stats import BASELINE_SAMPLES, RunStats, mean_by_label, run_stats, spread_table
 
+pytestmark = pytest.mark.unit
+
 USERS = 40
 
 

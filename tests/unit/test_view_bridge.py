@@ -29,6 +29,8 @@ from common.messages import (
 from common.view import paths
 from common.view.bridge import Bridge, Entry, Options
 
+pytestmark = pytest.mark.unit
+
 T0 = 1_800_000_000.0
 TRUE = list(paths.TRUE_COLORS)
 

@@ -11,6 +11,8 @@ import pytest
 from common import jaco
 from sim.arms.model import build_mjcf, joint_name
 
+pytestmark = pytest.mark.unit
+
 ARMS = ("left", "right")
 
 

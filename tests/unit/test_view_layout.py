@@ -13,6 +13,8 @@ from common.tools import view
 from common.view import layout, text
 from common.view.sinks import web_url
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture(autouse=True)
 def strict_rerun() -> Iterator[None]:

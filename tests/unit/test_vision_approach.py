@@ -14,6 +14,8 @@ from sim.camera.noise import NoiseModel
 from sim.camera.scenario import pass_by, stand, walk_in
 from tests.helpers.vision_runs import first_approach, run_scenario
 
+pytestmark = pytest.mark.unit
+
 WALK_STARTS_S = 1.0
 
 

@@ -19,6 +19,8 @@ from sim.camera.render import REALSENSE
 from sim.camera.scenario import Path, Person, Scenario, stand
 from tests.helpers.vision_runs import Step, first_approach, run_scenario
 
+pytestmark = pytest.mark.unit
+
 PAPER = replace(VisionSettings(), paper_mode=True)
 USER_Z = 2.5
 USER_H, PASSER_H = 1.65, 1.85

@@ -20,6 +20,8 @@ from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Path, Person, Scenario, stand
 
+pytestmark = pytest.mark.unit
+
 
 def frame(depth: np.ndarray, t: float = 1.0, **intrinsics: float) -> DepthFrame:
     k = {"fx": 651.55, "fy": 651.55, "cx": depth.shape[1] / 2, "cy": depth.shape[0] / 2}

@@ -14,6 +14,8 @@ from sim.camera.noise import NoiseModel
 from sim.camera.render import REALSENSE
 from sim.camera.scenario import stand
 
+pytestmark = pytest.mark.unit
+
 HEIGHTS = (1.35, 1.50, 1.65, 1.80, 1.95)
 DISTANCES = (1.0, 1.5, 2.0, 2.5, 3.0)
 K = Intrinsics(1280, 720, 651.55, 651.55, 640.0, 360.0)

@@ -15,6 +15,8 @@ from sim.camera.camera import CameraSim
 from sim.camera.render import Intrinsics
 from sim.camera.scenario import stand
 
+pytestmark = pytest.mark.unit
+
 SMALL = Intrinsics(320, 240, 200.0, 200.0, 160.0, 120.0)
 
 

@@ -16,6 +16,8 @@ from sim.camera.render import REALSENSE, Renderer, Room
 from sim.camera.scenario import SCENARIOS, Path, Scenario, stand, walk_in
 from sim.camera.visitor import Visitor
 
+pytestmark = pytest.mark.unit
+
 
 def test_a_sphere_renders_at_its_analytic_depth() -> None:
     r = Renderer(REALSENSE, Room(floor=False, wall_m=None))

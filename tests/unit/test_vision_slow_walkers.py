@@ -13,6 +13,8 @@ from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Path, Person, Scenario, stand, walk_in
 from tests.helpers.vision_runs import first_approach, run_scenario
 
+pytestmark = pytest.mark.unit
+
 PAPER = replace(VisionSettings(), paper_mode=True)
 WALK_STARTS_S = 1.0
 

@@ -3,6 +3,8 @@ passer-by behind the user."""
 
 from __future__ import annotations
 
+import pytest
+
 from services.vision.height import HeightAverage
 from services.vision.segment import Detection
 from services.vision.settings import VisionSettings
@@ -11,6 +13,8 @@ from sim.camera.body import Body
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Path, Person, Scenario, two_people
 from tests.helpers.vision_runs import first_approach, run_scenario
+
+pytestmark = pytest.mark.unit
 
 
 def test_the_user_walking_in_is_followed_while_a_passer_by_crosses_behind() -> None:

@@ -15,6 +15,8 @@ import pytest
 from common.web import ListenError, PageServer, bind, is_loopback, parse_listen
 from tests.helpers.procs import wait_until
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture
 def folder(tmp_path: Path) -> Path:
