@@ -15,7 +15,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 
 

@@ -36,7 +36,7 @@ from tests.helpers.behavior_world import Neighbours, User
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Proc, Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 SEED = 4  # decision 0 for a rub draws pat (u = 0.319): checked against Eq. 3 below
 HEIGHTS = (1.62, 1.68, 1.72, 1.78, 1.75)  # any 5 in a row average 1.71; none is 1.71

@@ -17,7 +17,7 @@ from common.messages import ServiceStatus
 from tests.helpers.bus_ready import wait_matched
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 
 LEASE_MS = 3000  # BusSettings.lease_ms default; what a vanished token is bounded by
 TICKER = [sys.executable, "-m", "tests.helpers.ticker_service", "45"]

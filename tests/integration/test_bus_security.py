@@ -24,7 +24,7 @@ from tests.helpers.bus_ready import send_until
 from tests.helpers.bus_send import Sender
 from tests.helpers.procs import Proc, Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 M = TypeVar("M", bound=Message)
 QUIET_S = 1.5

@@ -17,7 +17,7 @@ from common.messages import ServiceStatus
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Proc, Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 
 TICKER = [sys.executable, "-m", "tests.helpers.ticker_service", "45"]
 SAMPLE_KEY = Keys("huggie").chest_sample

@@ -44,7 +44,7 @@ from tests.helpers.procs import Proc, free_port, loopback_env, processes
 from tests.helpers.sim_console import RELEASE, interrupt_and_read
 from tests.helpers.sim_rig import KEYS
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.robot
 
 SEED = 4
 VISITORS = ("hold", "rub", "pat", "squeeze", "regrip", "hold")

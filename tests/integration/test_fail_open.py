@@ -43,7 +43,7 @@ from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
 from tests.helpers.sim_rig import KEYS, Outcome, SimRig
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.robot
 
 FREE_BOUND_S = 3.0
 """What a test accepts as "freed at once" on a loaded machine (the target, 1.5 s, and the

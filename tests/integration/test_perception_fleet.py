@@ -16,7 +16,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_ready import wait_matched
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 SAMPLES = 45 * 7
 ROBOTS = ("left-lab", "right-lab")
 

@@ -22,7 +22,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.gesture_truth import Timeline, as_recording, check_strict, score, scripted_hugs
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 SPEEDUP = 1.0  # real time: windows and baselines are spans of the samples' own time
 

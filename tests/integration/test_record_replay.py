@@ -20,7 +20,7 @@ from common.recording import LIVELINESS, NS, Record, read_info, read_records
 from tests.conftest import SimulatedHug
 from tests.helpers.procs import Procs, free_port, loopback_env, processes, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.robot
 
 WINDOW = (12.0, 20.0)  # seconds of the recording replayed for the round trip
 DECISION_KEY = "huggiebot/huggie/behavior/decision"

@@ -23,7 +23,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.fault_service import BAD_MIC, BOOM, NAME
 from tests.helpers.procs import Proc, Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 
 KEYS = Keys("huggie")
 FAULTY = [sys.executable, "-m", "tests.helpers.fault_service"]

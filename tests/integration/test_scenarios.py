@@ -28,7 +28,7 @@ SPECS = load_all(FOLDER)
 START_UP_S = 120.0  # every service ready, on a loaded machine
 PER_SCENARIO_S = 150.0  # a scenario's limit is at most this (the files say 60-100 s)
 pytestmark = [
-    pytest.mark.integration,
+    pytest.mark.robot,
     pytest.mark.timeout(START_UP_S + PER_SCENARIO_S * len(SPECS) + 120),
 ]
 

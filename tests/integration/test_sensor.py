@@ -15,7 +15,7 @@ from sim.chestboard import FakeChestBoard, Sent
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 SETTLE = 20
 """Lines after the sensor connects before its board clock has settled on the lines' delay."""

@@ -16,7 +16,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, free_port, wait_until
 from tests.integration.test_sensor import match_sent, ramp_source
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from tests.conftest import SimulatedHug
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.robot
 
 
 def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(

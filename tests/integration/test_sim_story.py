@@ -14,7 +14,7 @@ import pytest
 from tests.helpers.procs import Proc, Procs
 from tests.helpers.sim_console import interrupt_and_read
 
-pytestmark = [pytest.mark.integration, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.robot, pytest.mark.timeout(240)]
 
 
 def start(procs: Procs, runs: Path, model: Path, *extra: str) -> Proc:

@@ -13,7 +13,7 @@ from tests.helpers.board_reader import first_lines
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Proc, Procs, free_port, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 DURATION_S = 10
 

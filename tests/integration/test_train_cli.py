@@ -15,7 +15,7 @@ import pytest
 from services.perception.classify import load_classifier
 from sim.touch.corpus import write_corpus
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 CLI = [sys.executable, "-m", "common.cli"]
 
 

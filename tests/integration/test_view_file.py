@@ -41,7 +41,7 @@ from common.recording import (
 from tests.helpers.procs import Procs
 from tests.helpers.sample_messages import sample_message
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 T0 = 1_800_000_000.0

@@ -21,7 +21,7 @@ from sim.camera.scenario import walk_in
 from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 pytest.importorskip("pyrealsense2", reason="pyrealsense2 needs the Debian package libusb-1.0-0")
 
 FPS = 15

@@ -22,7 +22,7 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_ready import send_until
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
 FPS = 15.0
 WALK_STARTS_S = 1.0

@@ -24,7 +24,7 @@ from tests.helpers.bus_send import Sender
 from tests.helpers.procs import Procs, free_port, wait_until
 from tests.helpers.sample_messages import sample_message
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.service
 
 KEYS = Keys("huggie")
 SENTENCE = "Can I have a hug, please?"
