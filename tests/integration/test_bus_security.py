@@ -22,7 +22,7 @@ from common.messages import ArmCommand, ArmEvent, Heartbeat, JointCommand, Messa
 from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_ready import send_until
 from tests.helpers.bus_send import Sender
-from tests.helpers.procs import Proc, Procs, wait_until
+from tests.helpers.procs import Proc, Procs, free_port, loopback_env, processes, wait_until
 
 pytestmark = pytest.mark.service
 KEYS = Keys("huggie")
@@ -61,13 +61,24 @@ class SecureBus:
         return Probe(self.port, key, msg_type, self.settings(), identity)
 
 
-@pytest.fixture
-def secure(procs: Procs, bus_port: int, tmp_path: Path) -> Iterator[SecureBus]:
-    folder = tmp_path / "certs"
+@pytest.fixture(scope="module")
+def secure(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureBus]:
+    """One certificate folder and one router for the module: each test's own processes and
+    sessions come and go on it (the arms are started anew by each test that needs them)."""
+    workdir = tmp_path_factory.mktemp("secure-bus")
+    folder = workdir / "certs"
     certs.make_folder(folder, access.IDENTITIES)
-    router = procs.huggiebot("router", name="router", env={"HUGGIEBOT_CERTS": str(folder)})
-    router.wait_for_output("access control: deny by default", timeout=15)
-    yield SecureBus(bus_port, folder, router)
+    port = free_port()
+    with processes(workdir, loopback_env(port)) as procs:
+        router = procs.huggiebot("router", name="router", env={"HUGGIEBOT_CERTS": str(folder)})
+        router.wait_for_output("access control: deny by default", timeout=15)
+        yield SecureBus(port, folder, router)
+
+
+@pytest.fixture
+def bus_port(secure: SecureBus) -> int:
+    """Each test's processes (the ``procs`` fixture) are clients of the module's router."""
+    return secure.port
 
 
 def command(sender: str, seq: int, kind: str = "invite", age_s: float = 0.0) -> ArmCommand:
