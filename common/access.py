@@ -133,7 +133,12 @@ ROUTES: tuple[Route, ...] = (
         for k in _driver_keys("feedback")
     ),
     Route("sim/person", (WORLD,), (DRIVER, OBSERVER), "the simulated torso"),
-    Route("sim/truth", (WORLD, DRIVER, CAMERA), (WORLD, OBSERVER), "what really happened"),
+    Route(
+        "sim/truth",
+        (WORLD, DRIVER, CAMERA),
+        (WORLD, VISION, OBSERVER),
+        "what really happened; vision's stand-in (huggiebot sim --no-camera) reads the people",
+    ),
     Route("heartbeat/behavior", (BEHAVIOR,), (ARMS_SERVICE, OBSERVER), "the arms' watchdog"),
     Route("heartbeat/perception", (PERCEPTION,), (BEHAVIOR, OBSERVER), "perception is working"),
     *(Route(f"status/{s}", (s,), _status_readers(s), "health") for s in SERVICES),

@@ -185,6 +185,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
         f"--world-only: {WORLD_ONLY_LISTEN[0]}:{WORLD_ONLY_LISTEN[1]}, else a pty",
     )
     parser.add_argument(
+        "--no-camera",
+        dest="camera",
+        action="store_false",
+        help="no depth camera and no vision service, for tests and slow machines: the world "
+        "says where its people stand (sim/truth) and vision's stand-in, a light child named "
+        "vision, publishes vision's UserObservation on vision/user from that truth, through "
+        "vision's own tracker and attention. Lost: Eq. 1's measurement of height (the true "
+        "crown is used) and the segmentation of depth images (their noise, misses and "
+        "merges); no camera/depth frames (16 MB/s) are rendered, published or recorded",
+    )
+    parser.add_argument(
         "--no-face",
         dest="face",
         action="store_false",
@@ -258,7 +269,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
         settings = robot_processes.secure(settings, workdir / "certs")
     service = Service("sim", settings)
     story = _story(args, alone=args.only_chest)
-    world = WorldShell(service, story, None if listen else workdir / "huggiechest", listen)
+    link = None if listen else workdir / "huggiechest"
+    world = WorldShell(service, story, link, listen, camera=args.camera)
     dash = dashboard.watch(service)
     tell = narrate(service)
     recording = robot_processes.mcap_name(args.record) if args.record else None
@@ -272,6 +284,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         console=args.console,
         recording=recording,
         wizard=args.wizard,
+        camera=args.camera,
     )
 
     def exited(child: Child, code: int, restarting: bool) -> None:
@@ -421,6 +434,7 @@ def _run_world_only(
         ("--record", args.record),
         ("--only-chest", args.only_chest),
         ("--wizard", args.wizard),
+        ("--no-camera", not args.camera),
     )
     given = [flag for flag, on in options if on]
     if given:

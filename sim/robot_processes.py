@@ -5,6 +5,9 @@ and meet it on its own bus whatever layer configured that (``bus_env``). The ord
 on the secure bus the router comes first (every process is its client), then the recorder
 if one is wanted (to hear everything from the start, and be stopped last so its file is
 complete), then the chest (sensor, perception), then the rest of the robot and its pages.
+Without a camera (``huggiebot sim --no-camera``) the ``vision`` child is vision's stand-in
+(``sim/camera/stand_in.py``), not ``huggiebot vision``: the same name and identity, so the
+robot and the fault tests meet it where they meet vision.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ log = logging.getLogger("huggiebot.sim")
 RECORDER_STOP_S = 30.0  # time for the recorder to write what it holds and finish the file
 FACE_PORT, CONSOLE_PORT = 8470, 8471  # the pages' ports, or the next free ones
 CLI = [sys.executable, "-m", "common.cli"]
+STAND_IN = [sys.executable, "-m", "sim.camera.stand_in"]
 
 
 def robot_children(
@@ -39,9 +43,11 @@ def robot_children(
     console: bool,
     recording: Path | None,
     wizard: bool = False,
+    camera: bool = True,
 ) -> list[Child]:
     """The children in start order, each logging to ``workdir/<name>.log``; with ``wizard``
-    the behavior runs in Wizard-of-Oz mode (an operator answers, ``huggiebot wizard``)."""
+    the behavior runs in Wizard-of-Oz mode (an operator answers, ``huggiebot wizard``);
+    without ``camera``, vision's stand-in runs as ``vision``."""
     wanted = [
         ("sensor", ["sensor", "--port", board_port]),
         ("perception", ["perception", "--model", str(model)]),
@@ -65,7 +71,10 @@ def robot_children(
     if settings.bus.secure:
         wanted.insert(0, ("router", ["router"]))
     env = {**os.environ, **bus_env(settings)}
-    children = [Child(name, [*CLI, *argv], env, workdir / f"{name}.log") for name, argv in wanted]
+    commands = {name: [*CLI, *argv] for name, argv in wanted}
+    if not camera and "vision" in commands:
+        commands["vision"] = STAND_IN
+    children = [Child(name, cmd, env, workdir / f"{name}.log") for name, cmd in commands.items()]
     if recording is not None:  # after the router, before everything else: stopped last
         recorder = Child(
             "record",

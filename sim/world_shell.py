@@ -8,7 +8,9 @@ events and the arm simulator's contacts, and turns its decisions into
 - the chest: the fake chest board's signal (the hug's pressure and microphone samples on the
   room's resting pressure, with the sensor's noise), on a pty or on TCP;
 - the camera: depth frames of the visitor's walk (and of a scenario's other people) on
-  camera/depth, at ``CAMERA_HZ``;
+  camera/depth, at ``CAMERA_HZ``; or, without a camera (``huggiebot sim --no-camera``), where
+  those people stand, on sim/truth with label ``people`` at the same rate, for vision's
+  stand-in (``sim/camera/stand_in.py``) to turn into what vision would see;
 - the torso: SimPerson on sim/person, for the arm simulator to hug;
 - the truth: SimTruth on sim/truth, label ``visitor`` (who is there, when they want out) and
   label ``touch`` (what the hands do, each change stamped on the chest samples' clock); with
@@ -32,7 +34,8 @@ import numpy as np
 
 from common.fields import Scalar
 from common.messages import ArmEvent, DepthFrame, ServiceStatus, SimPerson, SimTruth, Speech
-from common.runtime import Service
+from common.runtime import Publisher, Service
+from sim.camera import ideal
 from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
@@ -51,9 +54,16 @@ class WorldShell:
     """Plays ``story`` live: the chest board's signal, the camera, the torso, the truth."""
 
     def __init__(
-        self, service: Service, story: Story, link: Path | None, listen: Address | None = None
+        self,
+        service: Service,
+        story: Story,
+        link: Path | None,
+        listen: Address | None = None,
+        *,
+        camera: bool = True,
     ) -> None:
-        """The board on a pty at ``link`` or on TCP at ``listen``: one of them."""
+        """The board on a pty at ``link`` or on TCP at ``listen``: one of them; without a
+        ``camera``, the people's places instead of depth frames."""
         self.service = service
         self.story = story
         self.lock = threading.Lock()
@@ -71,7 +81,6 @@ class WorldShell:
         self._touch_sent = -float("inf")  # monotonic time of the last touch truth
         self._touch_since = time.time()  # Unix time of the current touch state's change
         keys = service.keys
-        self.frames = service.publisher(keys.camera_depth, DepthFrame)
         self.person = service.publisher(keys.sim_person, SimPerson)
         self.truth = service.publisher(keys.sim_truth, SimTruth)
         service.subscribe(keys.behavior_say, Speech, self.on_speech)
@@ -80,7 +89,11 @@ class WorldShell:
         service.subscribe(keys.status("behavior"), ServiceStatus, self.on_behavior_status)
         service.every(0.1, self.tick)
         service.every(TOUCH_CHECK_S, self.publish_touch)
-        service.thread(self.film, name="camera")
+        if camera:
+            frames = service.publisher(keys.camera_depth, DepthFrame)
+            service.thread(lambda stop: self.film(stop, frames), name="camera")
+        else:  # on the worker, as the other truths: one publisher, one thread, seq in order
+            service.every(1.0 / CAMERA_HZ, self.put_people)
 
     def now(self) -> float:
         return time.monotonic() - self.started
@@ -212,17 +225,25 @@ class WorldShell:
             "done": story.done,
         }
 
-    def film(self, stop: threading.Event) -> None:
+    def film(self, stop: threading.Event, frames: Publisher[DepthFrame]) -> None:
         period = 1.0 / CAMERA_HZ
         next_t = time.monotonic()
         while not stop.is_set():
             next_t += period
             with self.lock:
                 t = self.now()
-            frame = self.camera.frame(t, seq=self.frames.next_seq())
-            self.frames.put(frame)
+            frames.put(self.camera.frame(t, seq=frames.next_seq()))
             delay = next_t - time.monotonic()
             if delay > 0:
                 stop.wait(delay)
             else:
                 next_t = time.monotonic()
+
+    def put_people(self) -> None:
+        """Where the camera's people stand now, stamped as a frame taken now would be."""
+        with self.lock:
+            t = self.now()
+            people = ideal.standing(self.camera.scenario.people, t)
+        stamp = self.camera.start_time + t
+        fields = ideal.fields(people)
+        self.truth.put(SimTruth(seq=self.truth.next_seq(), t=stamp, label="people", fields=fields))

@@ -10,8 +10,11 @@ Pure: no bus, no camera, no clock — time is the frame's ``t``. One call per fr
 ``max_clock_skew_s`` from that wall clock; see ordering.py for how frame times are judged.)
 
 Steps: check the frame, segment people (segment.py), estimate each one's height by Eq. 1
-(height.py), track them and their speed (tracking.py), choose whom to attend to, and report
-that one person: present, distance, 5-sample mean height, speed, approaching, in personal space.
+(height.py), then ``step``: track them and their speed (tracking.py), choose whom to attend to,
+and report that one person: present, distance, 5-sample mean height, speed, approaching, in
+personal space. ``step`` alone is the second half for detections that come from elsewhere: the
+simulator's stand-in for vision (``huggiebot sim --no-camera``) gives it ideal detections of the
+people it knows, so behavior gets what this tracker and attention make of them.
 """
 
 from __future__ import annotations
@@ -70,6 +73,14 @@ class TrackView:
     speed_mps: float
     approaching: bool
     seen_now: bool
+
+
+@dataclass(frozen=True)
+class Stepped:
+    """What tracking and attention made of one moment's detections."""
+
+    observation: Observation
+    tracks: tuple[TrackView, ...]
 
 
 @dataclass(frozen=True)
@@ -142,17 +153,31 @@ class VisionCore:
             height_of(d, k, s.camera_height_m, s.alpha, s.head_depth_offset_m)
             for d in seg.detections
         )
-        seen = sights(seg.detections, k.width, 2 * s.downsample)
-        self.tracker.update(frame.t, seg.detections, list(heights), seen)
-        chosen = attend(self.tracker.tracks, self.attended, s)
-        self.attended = chosen.id if chosen is not None else None
+        stepped = self.step(frame.t, seg.detections, heights, k.width)
         return FrameResult(
-            observation=_observe(frame.t, chosen),
+            observation=stepped.observation,
             detections=seg.detections,
             heights=heights,
-            tracks=tuple(_view(tr) for tr in self.tracker.tracks),
+            tracks=stepped.tracks,
             valid_share=seg.valid_share,
         )
+
+    def step(
+        self,
+        t: float,
+        detections: tuple[Detection, ...],
+        heights: tuple[float | None, ...],
+        image_width: int,
+    ) -> Stepped:
+        """One moment's detections (each with its single Eq. 1 height, None when the crown is
+        not in view) through the tracker and attention; ``image_width`` in pixels, for which
+        detections the image's side edge cuts. Times must increase: ``process`` checks frames,
+        any other caller its own source."""
+        seen = sights(detections, image_width, 2 * self.s.downsample)
+        self.tracker.update(t, detections, list(heights), seen)
+        chosen = attend(self.tracker.tracks, self.attended, self.s)
+        self.attended = chosen.id if chosen is not None else None
+        return Stepped(_observe(t, chosen), tuple(_view(tr) for tr in self.tracker.tracks))
 
 
 def _observe(t: float, tr: Track | None) -> Observation:
