@@ -13,6 +13,7 @@ else of the scenario was in view (a passer, a bystander), else *nobody*.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -96,6 +97,13 @@ class Verdict:
             mark = "ok  " if c.ok else "FAIL"
             out.append(f"   {mark} {c.what}: expected {c.expected}, got {c.got}")
         return out
+
+
+def tally(verdicts: Sequence[Verdict]) -> str:
+    """The last line of a run's verdicts: how many held, and which failed."""
+    failed = [v.name for v in verdicts if not v.passed]
+    tail = f"; failed: {', '.join(failed)}" if failed else ""
+    return f"== scenarios: {len(verdicts) - len(failed)} of {len(verdicts)} as expected{tail}"
 
 
 def whom(embrace: Embrace, spec: ScenarioSpec) -> str:
