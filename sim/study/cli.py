@@ -2,11 +2,13 @@
 
 huggiebot study elicitation [--users 32] [--seed 0] [-o OUT] [--model FILE]
 huggiebot study validation  [--users 16] [--seed 0] [-o OUT] [--model FILE]
+huggiebot study scenarios   [FILE|FOLDER] [--seed 0] [--paper-mode] [--summary FILE] [--model FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -14,6 +16,7 @@ from typing import Any
 
 from common.config import Source
 from sim.default_model import DEFAULT_MODEL, ensure_model, model_problem
+from sim.scenario import ScenarioError, load_all
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +25,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "(perception, behavior, the arm controller, vision's tracker) with the MuJoCo arms and "
         "the touch model's people on one simulated clock, no bus. Seeded: the same seed and "
         "model give the same results. 'elicitation' is the v2.0 Wizard-of-Oz study recorded "
-        "as a training corpus; 'validation' the v3.0 study with its report (docs/study.md)."
+        "as a training corpus; 'validation' the v3.0 study with its report (docs/study.md); "
+        "'scenarios' the scenario files of 'huggiebot sim --scenario' (docs/scenarios.md)."
     )
     sub = parser.add_subparsers(dest="action", metavar="STUDY", required=True)
     eli = sub.add_parser(
@@ -59,10 +63,39 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=Path("out/validation"),
         help="the report's folder: report.md, report.json, figures (default out/validation)",
     )
-    for p in (eli, val):
-        p.add_argument(
-            "--seed", type=int, default=0, help="seed of the people and the draws (default 0)"
-        )
+    sce = sub.add_parser(
+        "scenarios",
+        help="scenario files in lockstep, each expectation checked as 'sim --scenario' does",
+        description="Play scenario files (docs/scenarios.md) one after another against the "
+        "robot in lockstep, with vision's whole core on rendered depth frames: the world's own "
+        "story, the live run's checks, each verdict told as it is known (expected, got), then "
+        "the end summary. Exit status 1 when an expectation failed, as 'huggiebot sim "
+        "--scenario'. No bus and no start-up, so no bus latency either: the live run is the "
+        "end-to-end test.",
+    )
+    sce.add_argument(
+        "path",
+        nargs="?",
+        type=Path,
+        default=Path("scenarios"),
+        metavar="FILE|FOLDER",
+        help="a scenario file, or a folder: each *.toml in name order (default scenarios)",
+    )
+    sce.add_argument(
+        "--paper-mode",
+        action="store_true",
+        help="v3.0's rules in vision and behavior (HUGGIEBOT_*_PAPER_MODE), for comparison",
+    )
+    sce.add_argument(
+        "--summary",
+        type=Path,
+        metavar="FILE",
+        help="write the end summary with every verdict as JSON, as the live summary.json",
+    )
+    people = "the people and the draws"
+    robot = "the robot's draws: its responses, the camera's and the chest's noise"
+    for p, seeded in ((eli, people), (val, people), (sce, robot)):
+        p.add_argument("--seed", type=int, default=0, help=f"seed of {seeded} (default 0)")
         p.add_argument(
             "--model",
             type=Path,
@@ -71,34 +104,83 @@ def configure(parser: argparse.ArgumentParser) -> None:
         )
 
 
-def _bar(total: int) -> Any:
+def _bar(total: int, unit: str = "hug") -> Any:
     from tqdm import tqdm
 
     return tqdm(
-        total=total, desc="hugs", unit="hug", file=sys.stderr, disable=not sys.stderr.isatty()
+        total=total, desc=f"{unit}s", unit=unit, file=sys.stderr, disable=not sys.stderr.isatty()
     )
 
 
 def run(args: argparse.Namespace, source: Source) -> int:
     del source  # the studies take no settings beyond their options
+    if args.action == "scenarios":
+        return _scenarios(args)
     if args.users < 1:
         print("huggiebot study: --users must be at least 1", file=sys.stderr)
         return 2
-    if args.model == DEFAULT_MODEL:
-        ensure_model(args.model)
-    elif not args.model.exists():
-        print(f"huggiebot study: no model file {args.model}", file=sys.stderr)
+    classifier = _classifier(args.model)
+    if classifier is None:
         return 2
-    problem = model_problem(args.model)
-    if problem is not None:
-        print(f"huggiebot study: {args.model}: {problem}", file=sys.stderr)
-        return 2
-    from services.perception.classify import load_classifier
-
-    classifier = load_classifier(str(args.model))
     if args.action == "elicitation":
         return _elicitation(args, classifier)
     return _validation(args, classifier)
+
+
+def _classifier(model: Path) -> Any:
+    """The gesture model's classifier, None (told) when it cannot be used."""
+    if model == DEFAULT_MODEL:
+        ensure_model(model)
+    elif not model.exists():
+        print(f"huggiebot study: no model file {model}", file=sys.stderr)
+        return None
+    problem = model_problem(model)
+    if problem is not None:
+        print(f"huggiebot study: {model}: {problem}", file=sys.stderr)
+        return None
+    from services.perception.classify import load_classifier
+
+    return load_classifier(str(model))
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from sim.narration import summary_lines
+    from sim.scenario.outcome import Verdict, tally
+    from sim.study.scenarios import play
+
+    try:
+        specs = load_all(args.path)
+    except ScenarioError as exc:
+        print(f"huggiebot study: {exc}", file=sys.stderr)
+        return 2
+    classifier = _classifier(args.model)
+    if classifier is None:
+        return 2
+    bar = _bar(len(specs), "scenario")
+
+    def told(verdict: Verdict) -> None:
+        for line in verdict.lines():
+            tqdm.write(line, file=sys.stdout)
+        bar.update()
+
+    started = time.monotonic()
+    done = play(specs, classifier, seed=args.seed, paper_mode=args.paper_mode, on_verdict=told)
+    bar.close()
+    wall = time.monotonic() - started
+    summary = {**done.summary, "scenarios": [v.to_dict() for v in done.verdicts]}
+    if args.summary is not None:
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
+    for line in summary_lines(summary):
+        print(line)
+    rules = "v3.0's rules (paper mode)" if args.paper_mode else "these rules"
+    print(
+        f"{tally(done.verdicts)}; in lockstep with {rules}, seed {args.seed}: "
+        f"{done.simulated_s:.0f} s of message time in {wall:.0f} s "
+        f"({done.simulated_s / max(wall, 1e-9):.1f}x real time)"
+    )
+    return 0 if done.passed else 1
 
 
 def _elicitation(args: argparse.Namespace, classifier: Any) -> int:
