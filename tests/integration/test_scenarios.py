@@ -1,12 +1,14 @@
-"""The shipped scenarios (scenarios/*.toml) as end-to-end tests: one ``huggiebot sim
---scenario scenarios/`` (every service a real process on a real bus on 127.0.0.1, the chest
-board on a pty, the JACO arms in MuJoCo) plays them one after another in one robot start and
-checks each file's expected outcome; each test reads one scenario's verdict from the run's
-summary.json and fails with what the launcher told (every check: expected, got).
+"""The paper's ordinary visitor (scenarios/01_ordinary.toml) end to end: ``huggiebot sim
+--scenario scenarios/01_ordinary.toml`` (every service a real process on a real bus on
+127.0.0.1, the chest board on a pty, the JACO arms in MuJoCo) plays it and checks its expected
+outcome; the test reads its verdict from the run's summary.json and fails with what the
+launcher told (every check: expected, got).
 
-The run takes about 40-70 s per scenario after a start-up of 20-40 s (the visitors' own time:
-walking, hugging, leaving). A scenario the services do not handle yet fails here with its
-reasons printed; the launcher's exit status is 1 then, which is what the last test checks.
+Every shipped scenario runs in lockstep (tests/unit/test_scenario_lockstep.py: the same story
+and checks on the services' cores, faster than real time); this one file through every real
+process shows the verdicts hold over the bus too. The run takes about 40-70 s after a start-up
+of 20-40 s. The launcher's exit status says whether the expectation held, which is what the
+last test checks.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ import pytest
 from sim.scenario import load_all
 from tests.helpers.procs import free_port, loopback_env, processes
 
-FOLDER = Path(__file__).parents[2] / "scenarios"
-SPECS = load_all(FOLDER)
+ORDINARY = Path(__file__).parents[2] / "scenarios" / "01_ordinary.toml"
+SPECS = load_all(ORDINARY)
 START_UP_S = 120.0  # every service ready, on a loaded machine
 PER_SCENARIO_S = 150.0  # a scenario's limit is at most this (the files say 60-100 s)
 pytestmark = [
@@ -53,7 +55,7 @@ def run(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path) -> Iterat
         sim = procs.huggiebot(
             "sim",
             "--scenario",
-            str(FOLDER),
+            str(ORDINARY),
             "--model",
             str(gesture_model),
             "--no-face",
