@@ -19,17 +19,22 @@ TIERS = ("unit", "service", "robot", "docker")
 each means); ``scripts/check --fast`` runs the first two."""
 
 
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """A test without a tier, or with two, stops the run before anything starts."""
+def untiered(items: list[pytest.Item]) -> list[str]:
+    """One line for each test without exactly one tier marker: its id and what it has."""
     wrong = []
     for item in items:
         tiers = sorted({m.name for m in item.iter_markers() if m.name in TIERS})
         if len(tiers) != 1:
             wrong.append(f"  {item.nodeid}: {', '.join(tiers) or 'no tier'}")
+    return wrong
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """A test without a tier, or with two, stops the run before anything starts."""
+    wrong = untiered(items)
     if wrong:
-        shown = "\n".join(wrong[:20]) + (
-            f"\n  ... and {len(wrong) - 20} more" if len(wrong) > 20 else ""
-        )
+        more = f"\n  ... and {len(wrong) - 20} more" if len(wrong) > 20 else ""
+        shown = "\n".join(wrong[:20]) + more
         raise pytest.UsageError(
             f"{len(wrong)} tests need exactly one tier marker ({', '.join(TIERS)}; "
             f"pyproject.toml's [tool.pytest.ini_options] markers say which):\n{shown}"
@@ -87,7 +92,11 @@ def simulated_hug(tmp_path_factory: pytest.TempPathFactory, gesture_model: Path)
     """Behavior draws with a known seed, so a replay of the recording can be held to the
     recorded decisions. The ordinary world: the visitor's own rubs, pats and squeezes, and the
     robot's answers to them. 65 s: the first visitor walks in once the behavior is ready (on the
-    secure bus 10-20 s after the start), and the recording needs a few of the hug's decisions."""
+    secure bus 10-20 s after the start), and the recording needs a few of the hug's decisions.
+
+    The suite's one whole-robot run with the real depth camera and vision (the others run
+    ``--no-camera``, vision's stand-in): the hug is seen through Eq. 1 and segmentation, and
+    the recording and replay tests check the depth frames it holds."""
     workdir = tmp_path_factory.mktemp("simulated-hug")
     model = gesture_model  # the sim's own training when it has none: the fresh-machine test
     recording = workdir / "hug.mcap"
