@@ -1,4 +1,6 @@
-"""A real ``huggiebot behavior`` process, with the test standing in for the other services.
+"""A real ``huggiebot behavior`` process, with the test standing in for the other services:
+what only the process shows (liveliness, signals, the wizard command, a bad file at start, the
+heartbeat and the failure exit, a restart).
 
 The test process holds the liveliness tokens of perception, vision and arms and publishes their
 messages (``tests/helpers/behavior_world.py``): a vision stream at 10 Hz, a perception stream at
@@ -216,25 +218,6 @@ def test_sigterm_during_a_hug_lets_go_then_exits_0(
     assert behavior.wait(timeout=5) == 0
 
 
-def test_silent_perception_and_a_bad_chest_each_release(
-    procs: Procs, world: Neighbours, watch: Watch
-) -> None:
-    """Perception goes quiet mid-hug: the Ticks (message time advanced by the wall clock)
-    release after stale_after_s. Then a second hug, ended by a low chest sample rate."""
-    start_behavior(procs)
-    hug(world, watch)
-    world.label = None  # no more gesture estimates, and no contact-off either
-    quiet = time.monotonic()
-    assert watch.wait_command("release", timeout=3).params == {"reason": "stale:perception"}
-    assert 0.7 <= time.monotonic() - quiet <= 2.0  # 1 s after the last estimate (5 Hz)
-    world.send_arm_event("released", reason="command")
-    watch.wait_state("idle")
-    watch.forget()
-    hug(world, watch)  # the user steps away, and comes back
-    world.send_chest_status(rate_low=True)
-    assert watch.wait_command("release", timeout=3).params == {"reason": "stale:chest"}
-
-
 def test_wizard_mode_answers_the_operator_not_the_draw(
     procs: Procs, world: Neighbours, watch: Watch
 ) -> None:
@@ -273,81 +256,9 @@ def test_a_bad_ratings_file_stops_the_service_at_start(procs: Procs, tmp_path: P
 
 
 # ------------------------------------------------------------------------- the safe state
-
-
-def releases(watch: Watch) -> list[ArmCommand]:
-    return watch.commands("release")
-
-
-def test_an_unanswered_release_is_resent_faults_loudly_and_recovers_at_rest(
-    procs: Procs, world: Neighbours, watch: Watch
-) -> None:
-    """The arms never answer: release every 0.5 s, FAULT after 3 s (logged at ERROR), then
-    every 1 s; an at_rest ends it, and the way out sends rest."""
-    behavior = start_behavior(procs)
-    hug(world, watch)
-    world.label = None
-    world.send_contact(False)
-    first_release = watch.wait_command("release", timeout=3)
-    assert first_release.params == {"reason": "contact_off"}
-    fault = watch.wait_state("fault", timeout=5)
-    assert fault.reason == "release_unacknowledged"
-    behavior.wait_for_output(r"ERROR .*state fault \(release_unacknowledged\)", 2)
-    retries = [c for c in releases(watch) if c.t < fault.t and "retry" in c.params]
-    assert [c.params["retry"] for c in retries] == list(range(1, len(retries) + 1))
-    assert 4 <= len(retries) <= 6  # every 0.5 s for 3 s
-    assert all(c.params["reason"] == "contact_off" for c in retries)
-    wait_until(lambda: len([c for c in releases(watch) if c.t > fault.t + 0.5]) >= 2, 4)
-    in_fault = [c for c in releases(watch) if c.t > fault.t]
-    assert all(c.params["reason"] == "release_unacknowledged" for c in in_fault)
-    assert in_fault[1].t - in_fault[0].t == pytest.approx(1.0, abs=0.3)
-    assert not watch.commands("rest")  # the arms are silent: no way out yet
-    world.send_arm_event("at_rest")
-    watch.wait_state("idle", timeout=3, reason="fault_cleared")
-    assert watch.wait_command("rest", timeout=1).params == {"reason": "fault_cleared"}
-
-
-def test_an_arm_fault_with_every_service_alive_is_left_once_the_arms_are_at_rest(
-    procs: Procs, world: Neighbours, watch: Watch
-) -> None:
-    """The reproduced trap: readiness never changes, so only the Ticks can end the fault."""
-    start_behavior(procs)
-    world.send_arm_event("fault", reason="left feedback")
-    assert watch.wait_command("release", timeout=3).params == {"reason": "arm_fault"}
-    fault = watch.wait_state("fault", timeout=2)
-    # A second of FAULT without at_rest: the release is re-sent, and no rest goes out.
-    wait_until(lambda: [c for c in releases(watch) if "retry" in c.params], 3)
-    assert not watch.commands("rest")
-    world.send_arm_event("at_rest")
-    idle = watch.wait_state("idle", timeout=3, reason="fault_cleared")
-    assert idle.t - fault.t >= 1.0  # fault_hold_s
-    watch.wait_command("rest", timeout=1)
-
-
-def test_a_silent_status_releases_the_hug(procs: Procs, world: Neighbours, watch: Watch) -> None:
-    """The sensor's worker freezes mid-hug: its liveliness token (not even needed here) and
-    every other input go on, only its 1 Hz status stops; 2.5 s later the arms open."""
-    world.statuses = {"sensor", "arms"}
-    start_behavior(procs)
-    hug(world, watch)
-    hugging = time.monotonic()
-    wait_until(lambda: world.status_sent["sensor"] > hugging, 2)  # one more while hugging
-    world.statuses = {"arms"}
-    release = watch.wait_command("release", timeout=5)
-    quiet = world.status_sent["sensor"]  # the last one sent
-    assert release.params == {"reason": "stale:sensor"}
-    assert 2.0 <= time.monotonic() - quiet <= 4.0  # 2.5 s after the last status
-
-
-def test_closing_that_never_finishes_releases(
-    procs: Procs, world: Neighbours, watch: Watch
-) -> None:
-    start_behavior(procs, "--closing-timeout-s", "1.5")
-    invite(world, watch)
-    approach(world, watch)
-    started = time.monotonic()
-    assert watch.wait_command("release", timeout=4).params == {"reason": "closing_timeout"}
-    assert 1.2 <= time.monotonic() - started <= 3.0
+# The core's timers as the shell's Ticks run them (stale perception, a release nobody answers,
+# an arm fault, a silent status, a closing that never ends) are tested on the shell in-process
+# with a stepped clock: tests/unit/test_behavior_shell_mapping.py. Here, what needs the process.
 
 
 def test_the_heartbeat_follows_the_core_and_stops_when_it_fails(

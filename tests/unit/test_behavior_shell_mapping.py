@@ -34,6 +34,7 @@ from tests.helpers.behavior_world import (
     arm_event,
     chest_status,
     contact_event,
+    gesture_estimate,
     service_status,
     user_observation,
 )
@@ -694,3 +695,139 @@ def test_a_chest_problem_outside_a_hug_moves_nothing() -> None:
     handler(chest_status(1, shell.wall(), rate_low=True), "")
     assert not service.publishers[service.keys.arms_command].sent
     assert shell.phase is core.Phase.IDLE and "22.5 Hz" in str(shell.chest_problem)
+
+
+# ------------------------------------------------- the shell's timers, on the fake clock
+# The shell's 20 Hz Ticks carry message time (the latest message's time advanced by the
+# monotonic clock), so the core's timers run on them: stepped here, they take no wall time.
+
+
+def _run(shell: BehaviorShell, clock: Clock, seconds: float) -> None:
+    """``seconds`` of the shell's 20 Hz Ticks, as its timer would fire them."""
+    for _ in range(round(seconds / 0.05)):
+        clock.mono += 0.05
+        shell.tick()
+
+
+def _arms(service: FakeService) -> list[msg.ArmCommand]:
+    return service.publishers[service.keys.arms_command].sent  # type: ignore[no-any-return]
+
+
+def _states(service: FakeService) -> list[msg.BehaviorState]:
+    return service.publishers[service.keys.behavior_state].sent  # type: ignore[no-any-return]
+
+
+def test_silent_perception_releases_after_stale_after_s_of_ticks() -> None:
+    shell, service, clock = _shell()
+    t = _into_a_hug(shell, service)
+    on = {key: handler for key, (handler, _) in service.subscriptions.items()}
+    on[service.keys.perception_gesture](gesture_estimate(5, t + 0.1, "hold"), "")
+    _run(shell, clock, 0.8)
+    assert [c.kind for c in _arms(service)] == ["invite", "embrace"]
+    _run(shell, clock, 0.8)
+    release = next(c for c in _arms(service) if c.kind == "release")
+    assert release.params == {"reason": "stale:perception"}
+    assert 1.0 <= release.t - (t + 0.1) <= 1.1 + 0.05  # 1 s after the last estimate
+
+
+def test_an_unanswered_release_is_resent_faults_loudly_and_recovers_at_rest(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """The arms never answer: release every 0.5 s, FAULT after 3 s (logged at ERROR), then
+    every 1 s; an at_rest ends it, and the way out sends rest."""
+    shell, service, clock = _shell()
+    t = _into_a_hug(shell, service)
+    on = {key: handler for key, (handler, _) in service.subscriptions.items()}
+    on[service.keys.perception_contact](contact_event(5, t + 0.1, False), "")
+    _run(shell, clock, 0.6)  # the re-grip guard, then the release
+    first = next(c for c in _arms(service) if c.kind == "release")
+    assert first.params == {"reason": "contact_off"}
+    _run(shell, clock, 3.0)
+    [fault] = [s for s in _states(service) if s.state == "fault"]
+    assert fault.reason == "release_unacknowledged"
+    assert any(
+        r.levelname == "ERROR" and "state fault (release_unacknowledged)" in r.getMessage()
+        for r in caplog.records
+    )
+    retries = [c for c in _arms(service) if c.kind == "release" and "retry" in c.params]
+    assert [c.params["retry"] for c in retries] == list(range(1, len(retries) + 1))
+    assert 5 <= len(retries) <= 6 and {c.params["reason"] for c in retries} == {"contact_off"}
+    before = len(_arms(service))
+    _run(shell, clock, 2.1)
+    in_fault = _arms(service)[before:]
+    assert [c.params["reason"] for c in in_fault] == ["release_unacknowledged"] * 2
+    assert in_fault[1].t - in_fault[0].t == pytest.approx(1.0, abs=0.06)
+    assert "rest" not in [c.kind for c in _arms(service)]  # the arms are silent: no way out
+    on[service.keys.arms_event](arm_event(6, shell.clock.now(clock.mono), "at_rest"), "")
+    _run(shell, clock, 0.1)
+    assert (_states(service)[-1].state, _states(service)[-1].reason) == ("idle", "fault_cleared")
+    assert (_arms(service)[-1].kind, _arms(service)[-1].params) == (
+        "rest",
+        {"reason": "fault_cleared"},
+    )
+
+
+def test_an_arm_fault_with_nothing_else_changing_is_left_once_the_arms_are_at_rest() -> None:
+    """The reproduced trap: readiness never changes, so only the Ticks can end the fault."""
+    shell, service, clock = _shell()
+    shell.start()
+    on = {key: handler for key, (handler, _) in service.subscriptions.items()}
+    on[service.keys.arms_event](arm_event(1, shell.wall(), "fault", reason="left feedback"), "")
+    assert (_arms(service)[-1].kind, _arms(service)[-1].params) == (
+        "release",
+        {"reason": "arm_fault"},
+    )
+    [fault] = [s for s in _states(service) if s.state == "fault"]
+    _run(shell, clock, 1.0)
+    assert [c for c in _arms(service) if "retry" in c.params]
+    assert "rest" not in [c.kind for c in _arms(service)]
+    on[service.keys.arms_event](arm_event(2, shell.clock.now(clock.mono), "at_rest"), "")
+    _run(shell, clock, 1.2)
+    idle = _states(service)[-1]
+    assert (idle.state, idle.reason) == ("idle", "fault_cleared")
+    assert idle.t - fault.t >= 1.0  # fault_hold_s
+    assert _arms(service)[-1].kind == "rest"
+
+
+def test_a_silent_status_releases_the_hug_after_status_stale_s() -> None:
+    """The sensor's worker freezes mid-hug: only its 1 Hz status stops; 2.5 s later the
+    arms open."""
+    shell, service, clock = _shell()
+    t = _into_a_hug(shell, service)
+    status, _ = service.subscriptions[service.keys.status()]
+    status(service_status(1, t, "sensor"), "huggie/status/sensor")
+    estimate, _ = service.subscriptions[service.keys.perception_gesture]
+    for i in range(20):  # perception goes on: only the sensor's status is missing
+        _run(shell, clock, 0.2)
+        now = shell.clock.now(clock.mono)
+        estimate(gesture_estimate(10 + i, now, "hold"), "")
+        status(service_status(2 + i, now, "arms"), "huggie/status/arms")
+        if _arms(service)[-1].kind == "release":
+            break
+    release = _arms(service)[-1]
+    assert (release.kind, release.params) == ("release", {"reason": "stale:sensor"})
+    assert 2.5 <= release.t - t <= 2.5 + 0.25
+
+
+def test_closing_that_never_finishes_releases_after_closing_timeout_s() -> None:
+    service, clock = FakeService(), Clock()
+    prepared = prepare(BehaviorSettings(seed=1, needed=(), closing_timeout_s=1.5))
+    shell = BehaviorShell(
+        service,  # type: ignore[arg-type]
+        prepared,
+        mono=clock,
+        wall=lambda: 1_700_000_000.0 + clock.mono,
+        run_id="abc123",
+    )
+    shell.start()
+    t = shell.wall()
+    user, _ = service.subscriptions[service.keys.vision_user]
+    for seq, (dt, present) in enumerate(((0.1, False), (0.2, True), (0.3, True)), start=1):
+        user(user_observation(seq, t + dt, present, distance_m=2.5), "")
+    user(user_observation(4, t + 0.4, True, approaching=True, distance_m=1.0), "")
+    assert _arms(service)[-1].kind == "embrace"
+    embraced = _arms(service)[-1].t
+    _run(shell, clock, 2.0)
+    release = next(c for c in _arms(service) if c.kind == "release")
+    assert release.params == {"reason": "closing_timeout"}
+    assert 1.5 <= release.t - embraced <= 1.6
