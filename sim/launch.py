@@ -142,8 +142,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--only-chest",
         action="store_true",
         help="only the chest: fake board, sensor and perception; the visitors walk up and hug "
-        "the chest on their own (no invitation, no arms), so the event lines show what the "
-        "hands really do next to what perception felt",
+        "the chest on their own (no invitation, no arms, no depth frames), so the event lines "
+        "show what the hands really do next to what perception felt",
     )
     parser.add_argument(
         "--wizard",
@@ -270,7 +270,8 @@ def run(args: argparse.Namespace, source: Source) -> int:
     service = Service("sim", settings)
     story = _story(args, alone=args.only_chest)
     link = None if listen else workdir / "huggiechest"
-    world = WorldShell(service, story, link, listen, camera=args.camera)
+    camera = args.camera and not args.only_chest  # the chest alone has no vision to watch
+    world = WorldShell(service, story, link, listen, camera=camera)
     dash = dashboard.watch(service)
     tell = narrate(service)
     recording = robot_processes.mcap_name(args.record) if args.record else None

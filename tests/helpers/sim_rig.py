@@ -1,11 +1,13 @@
 """The whole simulated robot under fault injection, watched from the bus.
 
-``SimRig`` runs ``huggiebot sim --quick`` with ``HUGGIEBOT_FAULT_INJECTION=1`` (SIGUSR1 makes a
-service's handlers raise, SIGUSR2 its threads' failpoints) and watches ``sim/truth``: the arm
-simulator's contacts (50 Hz) and the visitor (when they are hugged, when they want out). The
-time a person stays held is read from the simulator's contact forces, not from any service's
-own report: "free" is the first moment after which no arm link touches the torso for
-``FREE_HOLD_S``.
+``SimRig`` runs ``huggiebot sim --quick --no-camera`` with ``HUGGIEBOT_FAULT_INJECTION=1``
+(SIGUSR1 makes a service's handlers raise, SIGUSR2 its threads' failpoints) and watches
+``sim/truth``: the arm simulator's contacts (50 Hz) and the visitor (when they are hugged, when
+they want out). The time a person stays held is read from the simulator's contact forces, not
+from any service's own report: "free" is the first moment after which no arm link touches the
+torso for ``FREE_HOLD_S``. No depth frames are rendered: its ``vision`` child is vision's stand-in
+(sim/camera/stand_in.py), a real process under vision's name that behavior waits for and
+loses as it does vision, at a fraction of the CPU (benchmarks/sim_cpu.py).
 """
 
 from __future__ import annotations
@@ -131,6 +133,7 @@ class SimRig(WorldWatch):
         self.sim: Proc = procs.huggiebot(
             "sim",
             "--quick",
+            "--no-camera",
             "--seed",
             str(seed),
             "--model",

@@ -1,13 +1,19 @@
 """Fault injection on the whole simulated robot: whatever breaks, the person gets out.
 
-One ``huggiebot sim --quick`` runs every case in turn, each on a new visitor held by the
-MuJoCo arms: for every service a SIGKILL, a SIGSTOP (frozen 2 s, shorter than the 3 s lease,
-so its liveliness token stays), and an exception in its logic (SIGUSR1: every handler raises;
-SIGUSR2: its worker thread's failpoint raises); one malformed or poisonous message on every key
-any service reads; an e-stop; lost arm feedback (the simulated driver frozen). Each case
-measures, from the simulator's contact forces, how long the person stayed held after the
+One ``huggiebot sim --quick --no-camera`` runs every case in turn, each on a new visitor held
+by the MuJoCo arms: for every service a SIGKILL, a SIGSTOP (frozen 2 s, shorter than the 3 s
+lease, so its liveliness token stays), and an exception in its logic (SIGUSR1: every handler
+raises; SIGUSR2: its worker thread's failpoint raises); one malformed or poisonous message on
+every key any service reads; an e-stop; lost arm feedback (the simulated driver frozen). Each
+case measures, from the simulator's contact forces, how long the person stayed held after the
 fault (or, where nothing should happen to the hug, after their own wish to leave), and that
 the next visitor is hugged.
+
+No depth frames: "vision" here is vision's stand-in (sim/camera/stand_in.py), a real process
+under vision's name and identity with a worker thread and its failpoint, so what behavior sees
+of a vision killed, frozen or failing is what these cases do. Vision's own image work is not
+in it: its bad frames are test_vision_service's, its failing thread test_vision_faults's, and
+a hug through the real camera and vision is the ``simulated_hug`` run's (tests/conftest.py).
 
 ``HUGGIEBOT_FAULT_RESULTS=path.json`` writes every case's figures (benchmarks/fail_open_bench).
 
@@ -126,7 +132,9 @@ def test_malformed_messages_on_every_key_disturb_nothing(rig: SimRig) -> None:
         for m in rig.status.snapshot():
             latest[m.service] = m
         dropped = {s: latest[s].dropped_invalid for s in latest}
-        wanted = ("perception", "vision", "behavior", "arms", "arms-sim")
+        # vision's stand-in reads only sim/truth, which the flood leaves alone; vision's own
+        # count of bad depth frames is test_vision_service's
+        wanted = ("perception", "behavior", "arms", "arms-sim")
         return dropped if all(dropped.get(s, 0) > 0 for s in wanted) else None
 
     outcome.notes["dropped_invalid"] = wait_until(counted, 5)
