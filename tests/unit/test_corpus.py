@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 import time
@@ -34,6 +33,7 @@ from sim.touch.labels import ACTIVE_LABELS
 from sim.touch.person import NoiseTiming
 from sim.touch.populations import POPULATIONS, population
 from sim.touch.stats import BASELINE_SAMPLES
+from tests.helpers.fingerprint import Fingerprint, fingerprint, golden
 
 pytestmark = pytest.mark.unit
 
@@ -185,52 +185,33 @@ def test_full_corpus_is_written_within_the_budget(tmp_path: Path) -> None:
     assert elapsed < 30.0
 
 
-def _corpus_digest(corpus: Corpus) -> str:
-    """Hash of the people (without the later noise-timing field), arrays, marks and truth."""
-    h = hashlib.sha256()
+def _corpus_fingerprint(corpus: Corpus) -> Fingerprint:
+    """The people (without the later noise-timing field), arrays, marks and truth."""
+    items: list[tuple[str, object]] = []
     for user in corpus.users:
         values = user.person.to_dict()
         values["chamber"].pop("noise_timing")
-        h.update(json.dumps(values, sort_keys=True).encode())
+        items.append(("person", values))
     for hug in corpus.hugs:
-        for name in ("t", "pressure_pa", "mic", "label", "contact"):
-            h.update(np.ascontiguousarray(getattr(hug, name)).tobytes())
-        h.update(repr((hug.annotations, hug.truth)).encode())
-    return h.hexdigest()
+        items += [(name, getattr(hug, name)) for name in ("t", "pressure_pa", "mic", "label")]
+        items += [("contact", hug.contact), ("annotations", list(hug.annotations))]
+        items.append(("truth", list(hug.truth)))
+    return fingerprint(items)
 
 
 @pytest.mark.parametrize(
-    ("users", "hugs", "seed", "variability", "digest"),
-    [
-        (
-            4,
-            4,
-            3,
-            Variability(),
-            "492abb9f608582727c81991919e76f3988500ae55d41e90ed8f04d3b8437d401",
-        ),
-        (
-            16,
-            1,
-            5,
-            Variability(),
-            "d5602c46a5761405984e4e408efd7c18ccda0333317f7113d912cccbe7f3d5a9",
-        ),
-        (
-            2,
-            3,
-            7,
-            Variability(construction=1.0),
-            "b54147125b40f687e708687542f1dfc6556bbb6a8ae9ef68740d5e162f5c7dab",
-        ),
-    ],
+    ("users", "hugs", "seed", "variability"),
+    [(4, 4, 3, Variability()), (16, 1, 5, Variability()), (2, 3, 7, Variability(construction=1.0))],
 )
 def test_default_knobs_give_the_same_corpus_as_before(
-    users: int, hugs: int, seed: int, variability: Variability, digest: str
+    users: int, hugs: int, seed: int, variability: Variability
 ) -> None:
-    """Hashes taken before the force, share and noise-timing knobs and the populations."""
+    """Fingerprints taken before the force, share and noise-timing knobs and the populations
+    (tests/golden/touch_fingerprints.json)."""
     corpus = generate_corpus(users=users, hugs=hugs, seed=seed, variability=variability)
-    assert _corpus_digest(corpus) == digest
+    before = golden("touch_fingerprints.json")["corpus"][f"{users}-{hugs}-{seed}"]
+    got = _corpus_fingerprint(corpus)
+    assert got.matches(before["exact"], before["sums"]), (got, before)
 
 
 def test_style_shares_set_the_corpus_styles() -> None:

@@ -6,9 +6,7 @@ first 150 samples after hug start, subtracted from each contiguous run of one tr
 
 from __future__ import annotations
 
-import hashlib
 import itertools
-import json
 from collections import Counter
 from dataclasses import dataclass, replace
 
@@ -36,6 +34,7 @@ from sim.touch import (
 from sim.touch.ambient import room_sound_rms
 from sim.touch.person import NoiseTiming, Room
 from sim.touch.stats import BASELINE_SAMPLES, RunStats, mean_by_label, run_stats, spread_table
+from tests.helpers.fingerprint import fingerprint, golden
 
 pytestmark = pytest.mark.unit
 
@@ -309,29 +308,22 @@ def test_endless_session_alternates_idle_and_hugs_on_one_clock() -> None:
     assert np.ptp(idle) < 200
 
 
-def _people_digest(people: list[Person]) -> str:
-    """Hash of the people as they were before the noise-timing field joined the chamber."""
-    h = hashlib.sha256()
-    for person in people:
-        values = person.to_dict()
-        values["chamber"].pop("noise_timing")
-        h.update(json.dumps(values, sort_keys=True).encode())
-    return h.hexdigest()
-
-
 def test_default_knobs_draw_the_same_people_and_session_as_before() -> None:
-    """Hashes taken before the force, share and noise-timing knobs existed."""
-    people = [sample_person(np.random.default_rng(s)) for s in range(300)]
-    assert _people_digest(people) == (
-        "f4b81ae660c972a6bdaedfb3b1c43f3c5dd34057b08ca1997f35aeccc9b45b90"
-    )
-    h = hashlib.sha256()
+    """Fingerprints taken before the force, share and noise-timing knobs existed
+    (tests/golden/touch_fingerprints.json)."""
+    before = golden("touch_fingerprints.json")
+    items: list[tuple[str, object]] = []
+    for seed in range(300):
+        values = sample_person(np.random.default_rng(seed)).to_dict()
+        values["chamber"].pop("noise_timing")  # the field that came later
+        items.append(("person", values))
+    people = fingerprint(items)
+    assert people.matches(before["people"]["exact"], before["people"]["sums"]), people
     stream = endless_session(
         np.random.default_rng(4), Variability(construction=0.5), idle_s=(2.0, 3.0)
     )
-    for sample in itertools.islice(stream, 45 * 120):
-        h.update(repr(sample).encode())
-    assert h.hexdigest() == "ead8b3ee29582328e5d974990743a7723a8657ea36378ce342871315936e5201"
+    session = fingerprint(("sample", s) for s in itertools.islice(stream, 45 * 120))
+    assert session.matches(before["session"]["exact"], before["session"]["sums"]), session
 
 
 def _held_above_rest(trace: HugTrace) -> float:
