@@ -21,7 +21,10 @@ from common.tools.bus_options import ActionParser
 # name → (module, one-line help). Order is the order of --help.
 COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim.launch", "run the whole robot in simulation on this machine"),
-    "study": ("sim.study.cli", "the paper's studies in simulation (elicitation, validation) and the scenario files in lockstep"),
+    "study": (
+        "sim.study.cli",
+        "the paper's studies in simulation (elicitation, validation), scenario files in lockstep",
+    ),
     "synth": ("sim.synth_cli", "simulated chest data: a labelled corpus, and its figures"),
     "router": ("common.tools.router", "run a Zenoh router (for deployments with several hosts)"),
     "certs": ("common.tools.certs", "make development certificates for the secure bus"),
