@@ -7,7 +7,7 @@ import pytest
 
 from sim.study.approach import ApproachCase, run_approach
 
-pytestmark = pytest.mark.unit
+pytestmark = pytest.mark.robot  # the whole robot in lockstep, on rendered depth frames
 
 
 @pytest.mark.parametrize("paper_mode", [False, True])

@@ -19,10 +19,8 @@ from sim.study.people import HugPlan
 from sim.touch import Label, read_corpus, study_plan
 from sim.touch.labels import Action
 
-pytestmark = [
-    pytest.mark.unit,
-    pytest.mark.timeout(300),
-]  # a trained model and minutes of simulated hugs
+# a trained model and minutes of simulated hugs
+pytestmark = [pytest.mark.robot, pytest.mark.timeout(300)]
 
 CHOSEN = (5, 12)
 """Hugs 6 and 13 of P01: a rub answered by a pat and a pat answered by a squeeze."""

@@ -18,10 +18,8 @@ from sim.study.metrics import session_facts
 from sim.study.people import HugPlan, validation_people, validation_plans
 from sim.study.session import RESTING_PA, Session, SessionRun
 
-pytestmark = [
-    pytest.mark.unit,
-    pytest.mark.timeout(300),
-]  # a trained model and minutes of simulated hugs
+# a trained model and minutes of simulated hugs
+pytestmark = [pytest.mark.robot, pytest.mark.timeout(300)]
 
 
 @pytest.fixture(scope="module")

@@ -20,10 +20,8 @@ from sim.study.people import HugPlan
 from sim.study.report import FIGURES, write_report
 from sim.study.validation import accuracy, onsets, run_validation, summarize
 
-pytestmark = [
-    pytest.mark.unit,
-    pytest.mark.timeout(300),
-]  # a trained model and minutes of simulated hugs
+# a trained model and minutes of simulated hugs
+pytestmark = [pytest.mark.robot, pytest.mark.timeout(300)]
 
 
 def _two(plans: list[HugPlan]) -> list[HugPlan]:
