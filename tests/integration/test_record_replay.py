@@ -1,14 +1,17 @@
-"""Record and replay through the bus, on the recording of a real simulated hug.
+"""`huggiebot sim` on the secure bus, and record and replay through the bus on its recording.
 
-The hug is ``huggiebot sim --secure --record`` (the ``simulated_hug`` fixture, shared with
-test_sim_launch). A replay puts the recorded bytes again: recorded once more, they come back
-the same, in the same order; a recorder killed outright leaves a file readable up to its last
-chunk; and live perception and behavior fed with the recorded sensor, vision and arms make
-the recorded decisions, at 1x and at 5x.
+One run, ``huggiebot sim --secure --record`` (the ``simulated_hug`` fixture; these tests are
+its only users, so one pytest worker runs it once): the launcher hugs a visitor with every
+service a client of the router and stops cleanly (the first test); then a replay puts the
+recorded bytes again: recorded once more, they come back the same, in the same order; a
+recorder killed outright leaves a file readable up to its last chunk; and live perception and
+behavior fed with the recorded sensor, vision and arms make the recorded decisions, at 1x and
+at 5x.
 """
 
 from __future__ import annotations
 
+import re
 import signal
 from pathlib import Path
 from typing import Any
@@ -24,6 +27,37 @@ pytestmark = pytest.mark.robot
 
 WINDOW = (12.0, 20.0)  # seconds of the recording replayed for the round trip
 DECISION_KEY = "huggiebot/huggie/behavior/decision"
+
+
+def test_the_simulated_robot_hugs_a_visitor_on_the_secure_bus_and_stops_cleanly(
+    simulated_hug: SimulatedHug,
+) -> None:
+    """Every service is a client of a router with mutual TLS and the access table, so if the
+    table lacked a key some service needs, no hug would happen. (The open default bus runs the
+    whole robot in the fault-injection suite; the sim training its own model when it has none,
+    in the fresh-machine test.)"""
+    sim = simulated_hug
+    assert sim.code == 0, sim.stderr[-3000:]
+    err = sim.stderr
+    assert sim.model.exists() and sim.recording.exists()
+    assert "world:" in err and "hugging: the arms closed" in err, err[-3000:]
+    done = re.search(r"simulation stopped after (\d+) visitor\(s\) and (\d+) hug\(s\)", err)
+    assert done and int(done.group(2)) >= 1, err[-3000:]
+    rates = [float(m.group(1)) for m in re.finditer(r"chest ([\d.]+) Hz", sim.stdout)]
+    assert rates and 40 <= sorted(rates)[len(rates) // 2] <= 50, sim.stdout[-2000:]
+    assert "robot: closing" in sim.stdout or "robot: embraced" in sim.stdout
+    assert "Traceback" not in err
+    assert "secure bus: mutual TLS" in err
+    everyone = "up: arms,arms-sim,behavior,console,face,perception,router,sensor,sim,vision"
+    assert everyone in sim.stdout, sim.stdout[-2000:]
+    logs = re.search(r"logs kept in (\S+)", err)
+    assert logs, err[-2000:]
+    for log in Path(logs.group(1)).glob("*.log"):
+        text = log.read_text()
+        assert "mutual TLS as" in text or log.stem == "router", log
+        assert "not among" not in text and "Traceback" not in text, (log, text[-2000:])
+    face = (Path(logs.group(1)) / "face.log").read_text()  # it heard behavior on the router
+    assert re.search(r"speech( \([^)]*\))?: Can I have a hug, please\?", face), face[-2000:]
 
 
 def _records(path: Path, keep: Any = None) -> list[Record]:
