@@ -30,7 +30,10 @@ def untiered(items: list[pytest.Item]) -> list[str]:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """A test without a tier, or with two, stops the run before anything starts."""
+    """A test without a tier, or with two, stops the run before anything starts. The rest run
+    costliest tier first (robot, service, unit; each in its own order), so that with several
+    workers (scripts/check) the long real-time modules start at once and the short tests fill
+    in around them, instead of one long module starting last."""
     wrong = untiered(items)
     if wrong:
         more = f"\n  ... and {len(wrong) - 20} more" if len(wrong) > 20 else ""
@@ -39,6 +42,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f"{len(wrong)} tests need exactly one tier marker ({', '.join(TIERS)}; "
             f"pyproject.toml's [tool.pytest.ini_options] markers say which):\n{shown}"
         )
+    first = {"robot": 0, "docker": 0, "service": 1, "unit": 2}
+    items.sort(key=lambda item: min(first[m.name] for m in item.iter_markers() if m.name in first))
 
 
 @pytest.fixture
