@@ -550,9 +550,9 @@ class Clock:
         return self.mono
 
 
-def _shell(wizard: bool = False) -> tuple[BehaviorShell, FakeService, Clock]:
+def _shell(wizard: bool = False, **rules: Any) -> tuple[BehaviorShell, FakeService, Clock]:
     service, clock = FakeService(), Clock()
-    prepared = prepare(BehaviorSettings(seed=1, needed=(), wizard=wizard))
+    prepared = prepare(BehaviorSettings(seed=1, needed=(), wizard=wizard, **rules))
     shell = BehaviorShell(
         service,  # type: ignore[arg-type]
         prepared,
@@ -810,15 +810,7 @@ def test_a_silent_status_releases_the_hug_after_status_stale_s() -> None:
 
 
 def test_closing_that_never_finishes_releases_after_closing_timeout_s() -> None:
-    service, clock = FakeService(), Clock()
-    prepared = prepare(BehaviorSettings(seed=1, needed=(), closing_timeout_s=1.5))
-    shell = BehaviorShell(
-        service,  # type: ignore[arg-type]
-        prepared,
-        mono=clock,
-        wall=lambda: 1_700_000_000.0 + clock.mono,
-        run_id="abc123",
-    )
+    shell, service, clock = _shell(closing_timeout_s=1.5)
     shell.start()
     t = shell.wall()
     user, _ = service.subscriptions[service.keys.vision_user]
