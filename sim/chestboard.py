@@ -182,8 +182,8 @@ class TcpWire:
                 self._reader, arrived = conn, True
                 log.info("chest board on %s: a reader from %s:%d", self.port, *peer[:2])
             else:
+                self.refused += 1  # counted before the reader can see its connection close
                 conn.close()
-                self.refused += 1
                 log.warning(
                     "chest board on %s: already read; turned %s:%d away", self.port, *peer[:2]
                 )

@@ -42,6 +42,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f"{len(wrong)} tests need exactly one tier marker ({', '.join(TIERS)}; "
             f"pyproject.toml's [tool.pytest.ini_options] markers say which):\n{shown}"
         )
+    for item in items:
+        if item.get_closest_marker("robot") and "integration" in item.path.parts:
+            item.add_marker(pytest.mark.realtime)
     first = {"robot": 0, "docker": 0, "service": 1, "unit": 2}
     items.sort(key=lambda item: min(first[m.name] for m in item.iter_markers() if m.name in first))
 
