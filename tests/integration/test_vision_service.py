@@ -116,17 +116,18 @@ def test_vision_follows_a_walk_in_and_survives_bad_frames(procs: Procs, bus_port
         assert seqs == sorted(set(seqs))
 
         # Bad frames: undecodable bytes, a tiny frame, random noise: counted, never fatal.
+        # One at a time: vision keeps only the newest frame while it works on one, so a frame
+        # sent right behind another may replace it unseen (counted as skipped, not rejected).
         cam.put(b"\x93\xa5hello, not a frame")
         cam.bad(np.zeros((2, 2)), cx=1.0, cy=1.0)
-        cam.bad(np.random.default_rng(0).integers(0, 65535, (720, 1280)))
         wait_until(
             lambda: (
-                rejected(status, "too_small") >= 1
-                and rejected(status, "garbage") >= 1
-                and status.snapshot()[-1].dropped_invalid >= 1
+                rejected(status, "too_small") >= 1 and status.snapshot()[-1].dropped_invalid >= 1
             ),
             timeout=5,
         )
+        cam.bad(np.random.default_rng(0).integers(0, 65535, (720, 1280)))
+        wait_until(lambda: rejected(status, "garbage") >= 1, timeout=5)
 
         # One frame from the far future is refused, and does not stop the frames after it.
         future = cam.t
