@@ -22,7 +22,13 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.procs import Procs, wait_until
 
 pytestmark = pytest.mark.service
-pytest.importorskip("pyrealsense2", reason="pyrealsense2 needs the Debian package libusb-1.0-0")
+# pyrealsense2 is installed; what it lacks without the Debian package is libusb, an ImportError
+# that is not ModuleNotFoundError, which importorskip lets through unless told
+pytest.importorskip(
+    "pyrealsense2",
+    reason="pyrealsense2 needs the Debian package libusb-1.0-0",
+    exc_type=ImportError,
+)
 
 FPS = 15
 WALK_STARTS_S = 0.6
