@@ -35,7 +35,6 @@ import numpy as np
 from common.fields import Scalar
 from common.messages import ArmEvent, DepthFrame, ServiceStatus, SimPerson, SimTruth, Speech
 from common.runtime import Publisher, Service
-from sim.camera import ideal
 from sim.camera.camera import CameraSim
 from sim.camera.noise import NoiseModel
 from sim.camera.scenario import Scenario
@@ -241,6 +240,10 @@ class WorldShell:
 
     def put_people(self) -> None:
         """Where the camera's people stand now, stamped as a frame taken now would be."""
+        # here, not at the top: it needs vision's core (OpenCV), which the world's own image
+        # (compose's sim profile, always with a camera) does not carry
+        from sim.camera import ideal
+
         with self.lock:
             t = self.now()
             people = ideal.standing(self.camera.scenario.people, t)
