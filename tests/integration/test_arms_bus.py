@@ -15,7 +15,8 @@ from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import Procs, wait_until
 
-pytestmark = pytest.mark.service
+# the arms' 100 Hz loop and MuJoCo in real time: run alone (scripts/check), like the robots
+pytestmark = [pytest.mark.service, pytest.mark.realtime]
 KEYS = Keys("huggie")
 
 
