@@ -12,8 +12,9 @@ mean) and the same attention, with the ``[vision]`` settings (``paper_mode`` inc
 is lost: Eq. 1's measurement and the segmentation of real images (their noise, misses and
 merges), and the 16 MB/s of depth frames that cost the machine most of a core.
 
-As in vision's shell, one worker thread takes the newest moment, steps the core and publishes,
-calling the same failpoint (``vision``), so the fault suite's signals fail it the same way.
+As in vision's shell, with its one-item mailbox, one worker thread takes the newest moment,
+steps the core and publishes, calling the same failpoint (``vision``), so the fault suite's
+signals fail it the same way.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from common.fields import Scalar
 from common.messages import SimTruth, UserObservation
 from common.runtime import Service, ServiceSpec
 from services.vision.core import VisionCore
+from services.vision.latest import LatestFrame
 from services.vision.segment import Intrinsics
 from services.vision.settings import VisionSettings
 from sim.camera import ideal
@@ -55,10 +57,8 @@ class StandIn:
         self.users = service.publisher(service.keys.vision_user, UserObservation)
         self.processed = 0
         self.stale = 0
-        self._newest: SimTruth | None = None
+        self.mailbox: LatestFrame[SimTruth] = LatestFrame()
         self._last_t: float | None = None
-        self._lock = threading.Lock()
-        self._ready = threading.Event()
         service.subscribe(service.keys.sim_truth, SimTruth, self.on_truth)
         service.thread(self.work, name="vision")
         service.status_detail = self.detail
@@ -66,20 +66,18 @@ class StandIn:
     def on_truth(self, msg: SimTruth, _key: str) -> None:
         if msg.label != LABEL:
             return
-        with self._lock:
-            self._newest = msg
-        self._ready.set()
+        self.mailbox.put(msg)
 
     def work(self, stop: threading.Event) -> None:
         while not stop.is_set():
             self.service.failpoint("vision")
-            if not self._ready.wait(TAKE_TIMEOUT_S):
+            item = self.mailbox.take(TAKE_TIMEOUT_S)
+            if item is None:
                 continue
-            with self._lock:
-                msg, self._newest = self._newest, None
-                self._ready.clear()
-            if msg is not None:
-                self.handle(msg)
+            try:
+                self.handle(item[0])
+            finally:
+                self.mailbox.done()
 
     def handle(self, msg: SimTruth) -> None:
         if self._last_t is not None and msg.t <= self._last_t:
