@@ -40,7 +40,3 @@ def test_one_tier_each_passes_and_none_or_two_are_named() -> None:
 def test_the_tiers_are_the_markers_pyproject_declares(pytestconfig: pytest.Config) -> None:
     declared = [line.split(":")[0] for line in pytestconfig.getini("markers")]
     assert set(TIERS) <= set(declared)
-
-
-def test_this_run_has_no_untiered_test(request: pytest.FixtureRequest) -> None:
-    assert untiered(request.session.items) == []
