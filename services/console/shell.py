@@ -8,6 +8,13 @@ operator's requests. A request goes on behavior/wizard as a WizardRequest, exact
 out, or refused and why) is shown on the page, and a request nobody answers within 2 s is shown
 as unanswered. A release is always sent, whatever the page or this service believes.
 
+The emergency stop does not go through behavior: its button puts an ArmCommand (``estop``,
+sender ``console``) on arms/operator, straight to the arms, as ``huggiebot operator estop`` does,
+and always, whatever the page or this service believes. While behavior's state is ``stopped``
+(the stop is latched) the page shows a banner and a Reset button, which asks for a confirmation
+before it sends the ``reset``. The arms' answer for the command's id on arms/event (stopped,
+reset, or refused and why) is shown on the page.
+
 The page binds to 127.0.0.1 unless ``--http`` names another address, and then only with a token
 (``--token``, or ``auto`` for a fresh one): the page's URL carries it, and the WebSocket that
 sends requests refuses anyone without it, and any page of another site.
@@ -43,14 +50,17 @@ class ConsoleShell:
         self.service = service
         self.pages = pages
         self.requests = pg.Requests(operator)
+        self.arms_commands = pg.ArmCommands()
         self.chest = pg.ChestBatch()
         self.behavior_alive = False
         self.wizard_mode: bool | None = None
         self.state_seen = False
         self.sent = 0
         self.refused = 0
+        self.arms_sent = 0
         k = service.keys
         self.wizard = service.publisher(k.behavior_wizard, msg.WizardRequest, critical=True)
+        self.arms = service.publisher(k.arms_operator, msg.ArmCommand, critical=True)
         forward = (
             (k.vision_user, msg.UserObservation, pg.user_page),
             (k.perception_contact, msg.ContactEvent, pg.contact_page),
@@ -62,6 +72,7 @@ class ConsoleShell:
         service.subscribe(k.behavior_state, msg.BehaviorState, self.on_state)
         service.subscribe(k.chest_sample, msg.ChestSample, lambda m, _k: self.chest.add(m))
         service.subscribe(k.behavior_wizard_reply, msg.WizardReply, self.on_reply, critical=True)
+        service.subscribe(k.arms_event, msg.ArmEvent, self.on_arm_event, critical=True)
         service.subscribe(k.status("behavior"), msg.ServiceStatus, self.on_behavior_status)
         service.watch_alive(self.on_alive, "behavior")
         service.every(0.02, self.take_requests, critical=True)
@@ -92,9 +103,15 @@ class ConsoleShell:
     def take_requests(self) -> None:
         now = time.time()
         for message in self.pages.take():
-            self.request(message, now)
+            if message.get("type") == "arms":
+                self.arms_command(message, now)
+            else:
+                self.request(message, now)
         for late in self.requests.overdue(now):
             log.warning("request %s (%d) unanswered", late["action"], late["seq"])
+            self.pages.send(late)
+        for late in self.arms_commands.overdue(now):
+            log.warning("%s %s unanswered by the arms", late["command"], late["id"])
             self.pages.send(late)
 
     def request(self, message: dict[str, Any], now: float) -> None:
@@ -111,6 +128,25 @@ class ConsoleShell:
             self.pages.send(
                 pg.reply_page(made.seq, made.action, False, "no behavior service is running")
             )
+
+    def arms_command(self, message: dict[str, Any], now: float) -> None:
+        made = self.arms_commands.make(message, now)
+        if isinstance(made, str):
+            self.refused += 1
+            command = str(message.get("command", "?"))
+            self.pages.send(pg.arms_page("", command, "refused", made, final=True))
+            return
+        self.arms.put(made)  # always: the arms, not this page, decide what a stop or reset does
+        self.arms_sent += 1
+        log.warning("%s %s (%d) sent to the arms", made.kind, made.id, made.seq)
+        text = f"{pg.arms_name(made.kind)} sent to the arms (arms/operator)"
+        self.pages.send(pg.arms_page(made.id, made.kind, "sent", text, final=False, seq=made.seq))
+
+    def on_arm_event(self, m: msg.ArmEvent, _key: str) -> None:
+        answer = self.arms_commands.answer(m)
+        if answer is not None:
+            log.info("arms: %s", answer["text"])
+            self.pages.send(answer)
 
     def on_reply(self, m: msg.WizardReply, _key: str) -> None:
         if self.requests.answered(m):
@@ -149,6 +185,7 @@ class ConsoleShell:
         return {
             "requests_sent": self.sent,
             "requests_refused_here": self.refused,
+            "arms_commands_sent": self.arms_sent,
             "pages": c.pages,
             "page_refused": c.refused,
             "page_bad_messages": c.bad_messages,
@@ -168,7 +205,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "The Wizard-of-Oz operator's web page: the live hug (state, user, chest signals, "
         "classifier probabilities, decisions) and a button for each response, sent to "
         "behavior under its safety rules (start it with --wizard for rub/pat/squeeze; release "
-        "works in any mode). Open http://127.0.0.1:8471/ in a browser on this machine."
+        "works in any mode); an emergency stop of the arms, and its reset while one is latched. "
+        "Open http://127.0.0.1:8471/ in a browser on this machine."
     )
     SPEC.add_options(parser)
 

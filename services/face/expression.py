@@ -2,7 +2,8 @@
 
 The page draws five expressions; the behavior has more states than that, so the holding states
 share one. A behavior that cannot be heard shows as a fault: a robot whose logic is gone must not
-smile as if all were well.
+smile as if all were well. A latched emergency stop shows as a fault too, and says in words what
+it needs: the people beside the robot must know that it waits for an operator, not for them.
 """
 
 from __future__ import annotations
@@ -26,13 +27,23 @@ _BY_STATE: Final[dict[str, Expression]] = {
     "squeezing": "hugging",
     "releasing": "releasing",
     "fault": "fault",
+    "stopped": "fault",
     UNKNOWN: "fault",
 }
+KNOWN_STATES: Final = frozenset(_BY_STATE)
+"""The states this version draws on purpose (any other falls back to idle)."""
+STOPPED_NOTICE: Final = "emergency stop — an operator must reset"
+_NOTICES: Final[dict[str, str]] = {"stopped": STOPPED_NOTICE}
 
 
 def expression_of(state: str) -> Expression:
     """The face for a behavior state; a state this version does not know looks calm (idle)."""
     return _BY_STATE.get(state, "idle")
+
+
+def notice_of(state: str) -> str:
+    """The words shown over the face in a state that waits for a person, else ''."""
+    return _NOTICES.get(state, "")
 
 
 def gaze_of(user: UserObservation, width: int, height: int) -> tuple[float, float] | None:

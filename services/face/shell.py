@@ -6,7 +6,9 @@ kiosk browser on the robot's screen, and speaks: behavior publishes each sentenc
 behavior/say; the face renders it with espeak-ng, plays it, and sends the page the sound's own
 loudness envelope as playback starts, so mouth and voice stay together (``voice``). The face's
 expression follows behavior/state, and its eyes turn toward the attended user from vision/user
-(beyond the paper). A behavior whose liveliness token is gone shows as a fault.
+(beyond the paper). A behavior whose liveliness token is gone shows as a fault; a latched
+emergency stop (behavior's ``stopped``) shows as a fault with a notice that an operator must
+reset it.
 
 Speech is rendered and played on a thread of its own, never on the runtime's worker; a new
 sentence stops the one still playing. The page needs nothing from the network: its files are
@@ -26,7 +28,7 @@ from common import messages as msg
 from common.config import ConfigError, Source
 from common.runtime import Service, ServiceSpec
 from common.web import ListenError, PageServer, bind, is_loopback, parse_listen
-from services.face.expression import UNKNOWN, expression_of, gaze_of
+from services.face.expression import UNKNOWN, expression_of, gaze_of, notice_of
 from services.face.settings import OPTIONS, FaceSettings
 from services.face.voice import FRAME_S, Utterance, Voice, VoiceError
 
@@ -61,7 +63,13 @@ class FaceShell:
     def show(self, state: str, reason: str) -> None:
         self.state = state
         self.pages.send(
-            {"type": "state", "state": state, "reason": reason, "expression": expression_of(state)}
+            {
+                "type": "state",
+                "state": state,
+                "reason": reason,
+                "expression": expression_of(state),
+                "notice": notice_of(state),
+            }
         )
 
     def on_state(self, m: msg.BehaviorState, _key: str) -> None:

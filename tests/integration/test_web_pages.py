@@ -2,7 +2,9 @@
 
 Chromium (Debian's) is driven by Playwright; the face, the console and behavior are real
 processes on a loopback Zenoh bus of their own; the test publishes what behavior and vision
-would (for the face) and watches what behavior sends the arms (for the console).
+would (for the face) and watches what behavior sends the arms (for the console). For the
+console's emergency stop and reset, the test is the arms: it watches arms/operator and answers
+on arms/event.
 """
 
 from __future__ import annotations
@@ -16,7 +18,14 @@ from typing import Any
 import pytest
 
 from common.keys import Keys
-from common.messages import ArmCommand, BehaviorState, Speech, UserObservation
+from common.messages import (
+    ArmCommand,
+    ArmEvent,
+    BehaviorState,
+    Speech,
+    UserObservation,
+    WizardRequest,
+)
 from services.face.voice import FRAME_S, Voice
 from tests.helpers.browser import chromium, sample, watch_console
 from tests.helpers.bus_probe import Probe
@@ -84,6 +93,26 @@ def test_the_face_loads_cleanly_and_its_expression_follows_the_behavior_state(
         ]:
             state(sender, behavior_state)
             page.wait_for_selector(f"#face[data-expression='{expression}']", timeout=5_000)
+            assert page.locator("#notice").is_hidden()
+    assert console.problems() == []
+
+
+def test_a_latched_emergency_stop_shows_on_the_face_in_words(
+    procs: Procs, page: Any, bus_port: int
+) -> None:
+    url = start_face(procs)
+    with Sender(bus_port) as sender:
+        console = open_page(page, url)
+        state(sender, "stopped")
+        page.wait_for_selector("#face[data-expression='fault']", timeout=5_000)
+        notice = page.wait_for_selector("#notice", state="visible", timeout=5_000)
+        assert notice.inner_text() == "emergency stop — an operator must reset"
+        box = notice.bounding_box()
+        assert box is not None and box["y"] >= 0 and box["y"] + box["height"] <= 480
+        assert box["height"] >= 20 and box["width"] <= 800  # large, and inside the screen
+        state(sender, "idle")  # reset: the words go with the stop
+        page.wait_for_selector("#face[data-expression='idle']", timeout=5_000)
+        page.wait_for_selector("#notice", state="hidden", timeout=5_000)
     assert console.problems() == []
 
 
@@ -240,6 +269,115 @@ def test_the_console_says_when_no_behavior_listens(procs: Procs, page: Any) -> N
     page.click("button[data-action='release']")
     page.wait_for_selector("#last-reply[data-accepted='false']", timeout=5_000)
     assert "no behavior service is running" in page.inner_text("#last-reply")
+    assert console.problems() == []
+
+
+DOUBLE_CLICK_ON_RESET = """() => {
+  document.querySelector("#arms-reset").click();
+  document.querySelector("#arms-reset-confirm").click();
+}"""
+
+
+def arms_answer(sender: Sender, to: ArmCommand, kind: str, **detail: str | bool) -> None:
+    """What the arms say about the command ``to`` on arms/event (the test stands in for them)."""
+    sender.put(
+        KEYS.arms_event,
+        ArmEvent(seq=sender.next_seq(), t=time.time(), command_id=to.id, kind=kind, detail=detail),
+    )
+
+
+def test_the_console_stops_the_arms_and_resets_them_only_when_confirmed(
+    procs: Procs, page: Any, bus_port: int
+) -> None:
+    url, _ = start_console(procs)
+    with (
+        Sender(bus_port) as sender,
+        Probe(bus_port, KEYS.arms_operator, ArmCommand) as arms,
+        Probe(bus_port, KEYS.behavior_wizard, WizardRequest) as wizard,
+    ):
+        console = open_page(page, url)
+        state(sender, "embraced")
+        page.wait_for_selector("#state[data-state='embraced']", timeout=10_000)
+        assert page.locator("#estop-banner").is_hidden()
+
+        page.click("#arms-estop")  # one press, no question asked
+        [estop] = wait_until(arms.snapshot, 5)
+        assert (estop.kind, estop.sender, estop.params) == ("estop", "console", {})
+        page.wait_for_selector(f"#arms-answer[data-id='{estop.id}']", timeout=5_000)
+        arms_answer(sender, estop, "accepted", command="estop")
+        arms_answer(sender, estop, "stopped", by="console", was="embraced")
+        page.wait_for_selector(
+            f"#arms-answer[data-id='{estop.id}'][data-event='stopped']", timeout=5_000
+        )
+        assert "the arms stopped" in page.inner_text("#arms-answer")
+
+        state(sender, "stopped")  # behavior's latch
+        banner = page.wait_for_selector("#estop-banner", state="visible", timeout=5_000)
+        assert "emergency stop — an operator must reset" in banner.inner_text()
+
+        page.click("#arms-reset")  # the first act only asks
+        page.wait_for_selector("#reset-confirm", state="visible", timeout=5_000)
+        page.click("#arms-reset-cancel")
+        page.wait_for_selector("#reset-confirm", state="hidden", timeout=5_000)
+        page.evaluate(DOUBLE_CLICK_ON_RESET)  # the second click lands on the confirmation
+        assert page.locator("#reset-confirm").is_visible()  # and is no answer to it
+        page.click("#arms-reset-cancel")
+        page.focus("#arms-reset")
+        page.keyboard.press("Enter")  # stray keys: the first asks, the second finds no button
+        page.keyboard.press("Enter")
+        page.wait_for_selector("#reset-confirm", state="visible", timeout=5_000)
+        page.click("#arms-reset-cancel")
+        time.sleep(1.0)
+        assert [c.kind for c in arms.snapshot()] == ["estop"]
+
+        page.click("#arms-reset")
+        page.click("#arms-reset-confirm", timeout=5_000)  # waits until it can be pressed
+        wait_until(lambda: len(arms.snapshot()) >= 2, 5)
+        time.sleep(0.5)
+        [_, reset] = arms.snapshot()  # exactly one reset
+        assert (reset.kind, reset.sender, reset.params) == ("reset", "console", {})
+        assert reset.seq > estop.seq and reset.id != estop.id
+        page.wait_for_selector(f"#arms-answer[data-id='{reset.id}']", timeout=5_000)
+        arms_answer(sender, reset, "accepted", command="reset")
+        arms_answer(sender, reset, "reset", by="console", phase="stopped", latched=True)
+        page.wait_for_selector(
+            f"#arms-answer[data-id='{reset.id}'][data-event='reset'][data-final='true']",
+            timeout=5_000,
+        )
+        assert "the emergency stop is over" in page.inner_text("#arms-answer")
+
+        state(sender, "idle")  # behavior after the reset
+        page.wait_for_selector("#estop-banner", state="hidden", timeout=5_000)
+        assert wizard.snapshot() == []  # neither went through behavior
+    assert console.problems() == []
+
+
+def test_the_console_shows_a_refused_reset_and_an_unanswered_stop(
+    procs: Procs, page: Any, bus_port: int
+) -> None:
+    url, _ = start_console(procs)
+    with Sender(bus_port) as sender, Probe(bus_port, KEYS.arms_operator, ArmCommand) as arms:
+        console = open_page(page, url)
+        page.click("#arms-estop")  # no arms on this bus
+        [estop] = wait_until(arms.snapshot, 5)
+        page.wait_for_selector(
+            f"#arms-answer[data-id='{estop.id}'][data-event='unanswered']", timeout=5_000
+        )
+        assert "no answer from the arms" in page.inner_text("#arms-answer")
+
+        state(sender, "stopped")
+        page.click("#arms-reset")
+        page.click("#arms-reset-confirm", timeout=5_000)
+        wait_until(lambda: len(arms.snapshot()) >= 2, 5)
+        reset = arms.snapshot()[1]
+        arms_answer(sender, reset, "refused", reason="'console' may not reset the arms")
+        page.wait_for_selector(
+            f"#arms-answer[data-id='{reset.id}'][data-event='refused']", timeout=5_000
+        )
+        assert "reset refused by the arms: 'console' may not reset" in page.inner_text(
+            "#arms-answer"
+        )
+        assert page.locator("#estop-banner").is_visible()  # still latched
     assert console.problems() == []
 
 

@@ -13,7 +13,15 @@ import numpy as np
 import pytest
 
 from common.messages import UserObservation
-from services.face.expression import EXPRESSIONS, UNKNOWN, expression_of, gaze_of
+from services.face.expression import (
+    EXPRESSIONS,
+    KNOWN_STATES,
+    STOPPED_NOTICE,
+    UNKNOWN,
+    expression_of,
+    gaze_of,
+    notice_of,
+)
 from services.face.voice import FRAME_S, Voice, VoiceError, envelope, estimate
 from tests.helpers.sample_messages import sample_message
 
@@ -25,10 +33,20 @@ STATES = ("idle", "inviting", "closing", "embraced", "hugging", "robot_gesture",
 def test_every_behavior_state_has_an_expression_and_a_lost_behavior_looks_worried() -> None:
     from services.behavior.core import Phase
 
+    assert {p.value for p in Phase} <= KNOWN_STATES  # none falls back to idle unnoticed
     assert {expression_of(p.value) for p in Phase} == set(EXPRESSIONS)
     assert [expression_of(s) for s in STATES[2:]] == ["hugging"] * 5
     assert expression_of(UNKNOWN) == "fault"
     assert expression_of("a_state_of_a_later_version") == "idle"
+
+
+def test_a_latched_emergency_stop_looks_worried_and_says_an_operator_must_reset() -> None:
+    from services.behavior.phases import Phase
+
+    assert expression_of(Phase.STOPPED) == "fault"
+    assert notice_of(Phase.STOPPED) == STOPPED_NOTICE == "emergency stop — an operator must reset"
+    assert [p for p in Phase if notice_of(p)] == [Phase.STOPPED]  # the others need nobody
+    assert notice_of(UNKNOWN) == notice_of("a_state_of_a_later_version") == ""
 
 
 def user(bbox: tuple[int, int, int, int], present: bool = True) -> UserObservation:

@@ -1,7 +1,7 @@
 // HuggieBot operator console (Wizard-of-Oz): shows what the robot senses and does, and sends
 // the operator's requests. Speaks the "Console" WebSocket protocol (see the service's docs):
-// server → page: hello, state, user, chest, contact, gesture, decision, sent, reply, bus;
-// page → server: {"type":"request","action":A}.
+// server → page: hello, state, user, chest, contact, gesture, decision, sent, reply, bus, arms;
+// page → server: {"type":"request","action":A}, {"type":"arms","command":"estop"|"reset"}.
 // Plain ES2020, no dependencies, no build step.
 "use strict";
 
@@ -18,6 +18,9 @@
   const BACKOFF_MAX_S = 5;
   const STALE_S = 1.5;          // a stream silent this long is flagged in its plot
   const NO_ANSWER_S = 3;        // a request unanswered this long is flagged
+  const CONFIRM_ARM_MS = 700;   // the reset's confirmation cannot be pressed sooner (a double click)
+  const CONFIRM_OPEN_MS = 8000; // an unanswered confirmation closes by itself
+  const ARMS_NAMES = { estop: "emergency stop", reset: "reset" };
 
   // ---------------------------------------------------------------- small helpers
 
@@ -327,6 +330,7 @@
     contact: [],          // [{from, to|null}] in the chest clock
     decisions: [],        // newest first, for the list and the plot markers
     pending: null,        // {action, seq|null, at, note}
+    armsSeq: 0,           // the newest arms command shown (an older one's news is only logged)
     lastSentKey: null,    // the latest "sent"/"reply" shown, to skip a replay after reconnect
     lastReplyKey: null,
     fresh: { sent: false, reply: false }, // first of its kind on this connection?
@@ -372,6 +376,9 @@
     $("#state-name").textContent = label(s);
     $("#state-reason").textContent = m.reason || "–";
     document.title = `${label(s)} · HuggieBot console`;
+    const stopped = s === "stopped";
+    $("#estop-banner").hidden = !stopped;
+    if (!stopped) closeResetConfirm();
     updateControls();
   }
 
@@ -584,7 +591,10 @@
       b.classList.toggle("dim", !inHug);
     }
     const hint = $("#hug-hint");
-    if (data.state === "unknown") {
+    if (data.state === "stopped") {
+      hint.textContent = "Emergency stop: the arms take nothing until an operator resets them.";
+      hint.className = "hint warn";
+    } else if (data.state === "unknown") {
       hint.textContent = "No behavior state heard yet.";
       hint.className = "hint warn";
     } else if (!inHug) {
@@ -614,6 +624,89 @@
     }
     ws.send(JSON.stringify({ type: "request", action }));
     setPending({ action, seq: null, at: performance.now() });
+  }
+
+  // ---------------------------------------------------------------- the arms: stop, reset
+
+  /** Shows the last emergency stop or reset and the arms' answer; data-* say which. */
+  function showArms(id, command, event, text, final) {
+    const box = $("#arms-answer");
+    box.hidden = false;
+    box.dataset.id = id;
+    box.dataset.command = command;
+    box.dataset.event = event;
+    box.dataset.final = String(final);
+    box.replaceChildren(el("span", "time", clock(new Date())), el("span", "what", text));
+  }
+
+  function onArms(m) {
+    const command = ARMS_NAMES[m.command] ? m.command : "?";
+    const event = typeof m.event === "string" ? m.event : "?";
+    const id = typeof m.id === "string" ? m.id : "";
+    const text = typeof m.text === "string" ? m.text : `${command}: ${event}`;
+    const seq = isNum(m.seq) ? m.seq : 0;
+    if (seq >= data.armsSeq) {
+      data.armsSeq = seq;
+      showArms(id, command, event, text, m.final === true);
+    }
+    // accepted, released: steps on the way, the outcome follows at once; the log keeps that
+    if (m.final !== true && event !== "sent" && event !== "unanswered") return;
+    const cls = event === "refused" || event === "unanswered" ? "refused"
+      : event === "sent" ? "sent" : "accepted";
+    const tag = event === "refused" ? { cls: "no", text: "no" }
+      : event === "unanswered" ? { cls: "no", text: "?" }
+      : event === "sent" ? { cls: "", text: "sent" } : { cls: "ok", text: "arms" };
+    logAnswer(cls, text, tag);
+  }
+
+  /** An emergency stop or a reset to the arms; the server's "arms" messages follow. */
+  function sendArms(command) {
+    if (!ws || ws.readyState !== WebSocket.OPEN) {
+      const note = `${ARMS_NAMES[command]} not sent: not connected to the console server`;
+      showArms("", command, "local", note, true);
+      logAnswer("local", note, { cls: "no", text: "–" });
+      return;
+    }
+    ws.send(JSON.stringify({ type: "arms", command }));
+    showArms("", command, "sending", `${ARMS_NAMES[command]}: sending…`, false);
+  }
+
+  let confirmArm = null;
+  let confirmClose = null;
+
+  /** The reset is two acts: Reset… opens a confirmation, whose button wakes after a moment. */
+  function openResetConfirm() {
+    if (!$("#reset-confirm").hidden) return;
+    $("#arms-reset").hidden = true;
+    $("#reset-confirm").hidden = false;
+    const yes = $("#arms-reset-confirm");
+    yes.disabled = true;
+    confirmArm = setTimeout(() => { yes.disabled = false; }, CONFIRM_ARM_MS);
+    confirmClose = setTimeout(closeResetConfirm, CONFIRM_OPEN_MS);
+  }
+
+  function closeResetConfirm() {
+    clearTimeout(confirmArm);
+    clearTimeout(confirmClose);
+    confirmArm = confirmClose = null;
+    $("#arms-reset-confirm").disabled = true;
+    $("#reset-confirm").hidden = true;
+    $("#arms-reset").hidden = false;
+  }
+
+  function setupArms() {
+    const press = (id, fn) => $(id).addEventListener("click", (e) => {
+      fn();
+      if (e.detail > 0) e.currentTarget.blur();   // as the other buttons: no focus left behind
+    });
+    press("#arms-estop", () => sendArms("estop"));
+    press("#arms-reset", openResetConfirm);
+    press("#arms-reset-cancel", closeResetConfirm);
+    press("#arms-reset-confirm", () => {
+      if ($("#arms-reset-confirm").disabled) return;
+      closeResetConfirm();
+      sendArms("reset");
+    });
   }
 
   function setupControls() {
@@ -734,6 +827,7 @@
     sent: onSent,
     reply: onReply,
     bus: onBus,
+    arms: onArms,
   };
 
   function onMessage(text) {
@@ -826,6 +920,7 @@
     buildLegend();
     setupPlots();
     setupControls();
+    setupArms();
     updateControls();
     setConnected(false);
     setBadge("conn", "unknown", "connecting…");

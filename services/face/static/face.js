@@ -1,5 +1,5 @@
 // HuggieBot face page: an SVG face driven by the face service's WebSocket.
-// Messages (see protocol): hello, state (expression), speech (mouth envelope), gaze.
+// Messages (see protocol): hello, state (expression, notice), speech (mouth envelope), gaze.
 "use strict";
 
 (() => {
@@ -40,6 +40,7 @@
   const browLeft = $("brow-left");
   const browRight = $("brow-right");
   const caption = $("caption");
+  const notice = $("notice");
   const status = $("status");
   const pupils = Array.from(document.querySelectorAll(".pupil"));
   const lidLines = Array.from(document.querySelectorAll(".lid-line"));
@@ -83,6 +84,13 @@
     face.dataset.expression = expression;
   }
 
+  // Words over the face for a state that waits for a person (the latched emergency stop).
+  function setNotice(text) {
+    const shown = typeof text === "string" ? text.trim() : "";
+    if (notice.textContent !== shown) notice.textContent = shown;
+    notice.hidden = shown === "";
+  }
+
   function startSpeech(msg) {
     const env = Array.isArray(msg.envelope)
       ? msg.envelope.map((v) => clamp(Number(v) || 0, 0, 1))
@@ -119,6 +127,7 @@
       case "state":
         face.dataset.state = String(msg.state ?? "unknown");
         setExpression(msg.expression);
+        setNotice(msg.notice);
         break;
       case "speech":
         startSpeech(msg);
