@@ -46,6 +46,9 @@ CONSOLE = "console"
 """The operator's web page (``huggiebot console``): the wizard's rights, in a browser."""
 FACE = "face"
 """The robot's face and voice (``huggiebot face``)."""
+OPERATOR = "operator"
+"""A person at the robot (``huggiebot operator estop|reset``): the only one, with the console,
+who may reset the arms after an emergency stop."""
 OBSERVER = "observer"
 """Tools that only look (``bus list``, ``bus echo``): they read everything and put nothing."""
 ROUTER = "router"
@@ -65,7 +68,7 @@ SERVICES = (
     ROUTER,
 )
 """Identities that announce themselves (liveliness token, status)."""
-IDENTITIES = (*SERVICES, OBSERVER)
+IDENTITIES = (*SERVICES, OPERATOR, OBSERVER)
 
 EVERYONE = "*"
 
@@ -122,8 +125,19 @@ ROUTES: tuple[Route, ...] = (
         "each request carried out or refused, and why",
     ),
     Route("arms/command", (BEHAVIOR,), (ARMS_SERVICE, OBSERVER), "what the arms are to do"),
+    Route(
+        "arms/operator",
+        (CONSOLE, OPERATOR),
+        (ARMS_SERVICE, OBSERVER),
+        "a person's emergency stop, and the reset that alone ends one",
+    ),
     Route("arms/state", (ARMS_SERVICE,), (OBSERVER,), "joint angles and torques"),
-    Route("arms/event", (ARMS_SERVICE,), (BEHAVIOR, WORLD, OBSERVER), "accepted, refused, ..."),
+    Route(
+        "arms/event",
+        (ARMS_SERVICE,),
+        (BEHAVIOR, WORLD, CONSOLE, OPERATOR, OBSERVER),
+        "accepted, refused, stopped, reset, ...",
+    ),
     *(
         Route(k, (ARMS_SERVICE,), (DRIVER, OBSERVER), "joint velocities to the driver")
         for k in _driver_keys("command")

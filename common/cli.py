@@ -49,6 +49,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "camera-sim": ("sim.camera.publish", "publish a simulated camera scenario on camera/depth"),
     "arms": ("services.arms.shell", "the JACO hug controller: arm commands in, joint velocities"),
     "arms-sim": ("sim.arms.service", "two simulated JACO arms and a person, as the arm driver"),
+    "operator": (
+        "common.tools.operator",
+        "an operator's emergency stop of the arms, and the reset that alone ends one",
+    ),
 }
 
 EPILOG = """\

@@ -105,6 +105,11 @@ class Keys:
         return self._k("arms/command")
 
     @property
+    def arms_operator(self) -> str:
+        """The operator's emergency stop and reset (``huggiebot operator``, the console)."""
+        return self._k("arms/operator")
+
+    @property
     def arms_state(self) -> str:
         return self._k("arms/state")
 

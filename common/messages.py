@@ -320,6 +320,9 @@ class ArmCommandKind(enum.StrEnum):
     SQUEEZE_STOP = "squeeze_stop"
     RELEASE = "release"
     ESTOP = "estop"
+    RESET = "reset"
+    """Ends an emergency stop: an operator's act, taken only on ``arms/operator`` (never from
+    behavior, never on ``arms/command``)."""
 
 
 ARM_COMMAND_KINDS: tuple[str, ...] = tuple(k.value for k in ArmCommandKind)
@@ -333,6 +336,8 @@ ArmEventKind = Literal[
     "released",
     "at_rest",
     "fault",
+    "stopped",
+    "reset",
 ]
 ARM_EVENT_KINDS: tuple[ArmEventKind, ...] = typing.get_args(ArmEventKind)
 

@@ -11,6 +11,11 @@ forgotten. They are not required to grow across processes: two processes sending
 (a restarted behavior beside a dying one, an operator's ``bus pub``) must not lock each other
 out.
 
+The operator's channel, ``arms/operator``, has a gate of its own (``operators``, from the arms'
+settings) and carries two kinds only: ``estop`` and ``reset``. A reset is taken from nowhere
+else (``channel_refusal``): the end of an emergency stop is a person's deliberate act, never a
+routine message from behavior, and the router's access table says the same.
+
 A release, an emergency stop or the end of a held squeeze is never refused here: each can only
 loosen the hold, and refusing one to guard against a forgery would trade a nuisance for a trap.
 The gate still says what it would have objected to, so the shell can log it.
@@ -28,6 +33,8 @@ ALWAYS_TAKEN = frozenset(
     {ArmCommandKind.RELEASE, ArmCommandKind.ESTOP, ArmCommandKind.SQUEEZE_STOP}
 )
 """Commands that can only loosen the hold."""
+OPERATOR_KINDS = frozenset({ArmCommandKind.ESTOP, ArmCommandKind.RESET})
+"""What the operator's channel carries."""
 MEMORY = 4096
 """At most this many recent (sender, seq) pairs are remembered."""
 
@@ -83,3 +90,13 @@ class CommandGate:
         ):
             _, sender, seq = self._order.popleft()
             self._seen.discard((sender, seq))
+
+
+def channel_refusal(kind: str, on_operator_channel: bool) -> str | None:
+    """Why a command may not come the way it came, or None: a reset only on arms/operator,
+    and nothing there but an emergency stop or a reset."""
+    if on_operator_channel and kind not in OPERATOR_KINDS:
+        return f"arms/operator carries only estop and reset, not {kind!r}"
+    if kind == ArmCommandKind.RESET and not on_operator_channel:
+        return "a reset is an operator's act: it is taken only on arms/operator"
+    return None

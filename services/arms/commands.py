@@ -2,7 +2,9 @@
 (``refusal``), then one handler per ``ArmCommandKind`` through ``HANDLERS``.
 
 ``release`` and ``estop`` are never refused: each is accepted in every phase and answered
-``released`` at once, even when nothing holds anyone.
+``released`` at once, even when nothing holds anyone. An ``estop`` latches: until a ``reset``
+every other command is refused (``refusal``); the arms' gate takes a reset only from an
+operator on ``arms/operator`` (``admission``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ PLAUSIBLE_HEIGHT_M = (0.5, 2.6)
 NEVER_REFUSED = frozenset({ArmCommandKind.RELEASE, ArmCommandKind.ESTOP})
 APPROACH = frozenset({ArmCommandKind.INVITE, ArmCommandKind.EMBRACE})
 ON_A_HUG = frozenset({ArmCommandKind.GESTURE, ArmCommandKind.SQUEEZE_START})
+ESTOP_LATCHED = "emergency stop: an operator must reset the arms (huggiebot operator reset)"
 
 
 def carry_out(c: ArmController, cmd: Command, now: float) -> list[Event]:
@@ -44,13 +47,15 @@ def refusal(c: ArmController, cmd: Command) -> str | None:
         return None
     if cmd.kind not in HANDLERS:
         return f"unknown command {cmd.kind!r}"
+    if cmd.kind == ArmCommandKind.RESET:
+        return None  # taken when nothing is latched too, so behavior hears it after a restart
+    if c.estop_latched:
+        return ESTOP_LATCHED
     phase = c.phase
     if phase == ArmPhase.FAULT or c.motion.ref is None:
         return f"fault ({c.fault_reason}): the arms open and rest by themselves once it clears"
     if not c.feedback.fresh:
         return "no joint feedback from the arm driver"
-    if phase == ArmPhase.STOPPED and cmd.kind != ArmCommandKind.REST:
-        return "emergency stop: send rest to re-arm"
     if cmd.kind == ArmCommandKind.INVITE and phase == ArmPhase.CLOSING:
         return None  # the user changed their mind before contact: back to the invitation
     if cmd.kind in APPROACH and phase in phases.HOLDING:
@@ -72,17 +77,34 @@ def _accept(c: ArmController, cmd: Command, **detail: Scalar) -> None:
 
 # -------------------------------------------------------------------------------- handlers
 def estop(c: ArmController, cmd: Command, now: float) -> list[Event]:
-    """Stop every joint now; after ``estop_open_after_s`` open slowly, so nobody stays held
-    by a stopped robot. In a fault the driver is already opening them."""
+    """Stop every joint's move now and open at once, as a release does, then stay open and
+    refuse every move until an operator's reset (docs/arms.md, "The emergency stop"). In a
+    fault the driver is already opening them; recovery then opens into ``stopped``."""
     was = c.phase
-    c.clear_motion()
+    c.estop_latched = True
+    c.estop_by = cmd.sender
     _accept(c, cmd)
     c.emit("released", c.hug.embrace_id or cmd.id, reason="estop", was=str(was))
+    c.emit("stopped", cmd.id, by=cmd.sender, was=str(was))
     if c.phase == ArmPhase.FAULT or c.motion.ref is None or c.feedback.measured is None:
+        c.clear_motion()
         return c.drain()
-    c.reference().reset(c.measured())
-    c.enter(ArmPhase.STOPPED)
-    c.motion.opens_at_s = now + c.s.estop_open_after_s
+    c.stop_and_open(now)
+    return c.drain()
+
+
+def reset(c: ArmController, cmd: Command, now: float) -> list[Event]:
+    """An operator ends the emergency stop: the arms go to rest, and take commands again.
+    Answered ``reset`` even with nothing latched (the arms restarted since the stop, say), so
+    that behavior, which holds its own latch, hears the operator too."""
+    latched, c.estop_latched = c.estop_latched, False
+    _accept(c, cmd)
+    c.emit("reset", cmd.id, by=cmd.sender, phase=str(c.phase), latched=latched)
+    if c.phase == ArmPhase.STOPPED and c.feedback.fresh and c.feedback.measured is not None:
+        c.clear_motion()
+        c.reference().reset(c.measured())
+        c.cruise()
+        c.plan(ArmPhase.MOVING, cmd.id, poses.opening_waypoints(c.measured()))
     return c.drain()
 
 
@@ -220,8 +242,6 @@ def release(c: ArmController, cmd: Command, now: float) -> list[Event]:
         return c.drain()  # the driver opens on its own; recovery opens the rest
     if c.phase == ArmPhase.REST:
         c.emit("at_rest", cmd.id)
-    elif c.phase == ArmPhase.STOPPED:
-        c.open_in_place(c.s.cruise_dps)
     elif c.phase == ArmPhase.INVITING:
         c.clear_motion()
         c.reference().reset(c.measured())
@@ -238,6 +258,7 @@ HANDLERS: Mapping[ArmCommandKind, Handler] = {
     ArmCommandKind.SQUEEZE_STOP: squeeze_stop,
     ArmCommandKind.RELEASE: release,
     ArmCommandKind.ESTOP: estop,
+    ArmCommandKind.RESET: reset,
 }
 """One handler per command kind (a unit test checks that none is missing)."""
 

@@ -6,9 +6,14 @@ its loop clock) into every call.
     embraced --gesture--> gesture --done--> embraced      (rub, pat, fixed squeeze)
     embraced --squeeze_start--> squeezing --squeeze_stop--> embraced   (held squeeze)
     closing/embraced/gesture/squeezing --lean back | release | watchdog--> releasing --> rest
-    any but fault --estop--> stopped (still, then opens slowly) --rest--> moving --> rest
+    any --estop--> stopped (brakes, opens at once as a release does, stays open; latched)
+        stopped --an operator's reset (arms/operator)--> moving --> rest
     any --feedback lost or implausible, tracking lost--> fault (silent) --feedback back--> ...
-        ... releasing --> rest (or rest at once, if the arms are there)
+        ... releasing --> rest (or rest at once, if the arms are there), or stopped if latched
+
+The emergency stop latches (``estop_latched``): until an operator's ``reset`` every command but
+``release`` and ``estop`` is refused, whatever phase a fault or a recovery passes through
+(IEC 60204-1: the reset is a deliberate, separate act, and no routine message is one).
 
 The phases are ``common.messages.ArmPhase``; ``phases.TRANSITIONS`` lists every change allowed,
 and each change is checked (``enter``): an impossible one is a bug, answered as a fault.
@@ -68,6 +73,9 @@ class ArmController:
         thresholds[:, ELBOW] = settings.stop_elbow_nm
         self.contact = ContactStop(thresholds, settings.stop_window)
         self.release = ReleaseThreshold(settings)
+        self.estop_latched = False
+        """An emergency stop was taken and no operator has reset it yet."""
+        self.estop_by = ""
         self._last_step_s: float | None = None
         self._events: list[Event] = []
 
@@ -85,8 +93,14 @@ class ArmController:
         self.behavior.gone = True
 
     def command(self, cmd: Command, now: float) -> list[Event]:
-        """Carry out or refuse one command; returns the events it causes at once."""
+        """Carry out or refuse one of behavior's commands (each is also its heartbeat);
+        returns the events it causes at once."""
         self.heartbeat(now)
+        return self.operator_command(cmd, now)
+
+    def operator_command(self, cmd: Command, now: float) -> list[Event]:
+        """Carry out or refuse one command, without taking it for behavior's heartbeat (an
+        operator's e-stop or reset; behavior's commands come through ``command``)."""
         try:
             return commands.carry_out(self, cmd, now)
         except ImpossibleTransitionError as bug:
@@ -105,6 +119,8 @@ class ArmController:
             out["gesture"] = self.gestures.fixed.track.name
         if self.gestures.squeeze is not None:
             out["squeezing"] = True
+        if self.estop_latched:
+            out["estop"] = f"latched ({self.estop_by or 'unknown'}): an operator must reset"
         return out
 
     def step(self, now: float, feedback: Feedback | None) -> Output:
@@ -123,11 +139,9 @@ class ArmController:
         if not self.feedback.fresh:
             return self._idle_output()
         self.release.note(now, self.feedback.torques)
-        if self._phase == ArmPhase.STOPPED:
-            supervision.after_estop(self, now)
-            if not self.motion.waypoints:
-                return self._idle_output()
-        elif phases.torque_guarded(self._phase):
+        if self._phase == ArmPhase.STOPPED and not self.motion.waypoints:
+            return self._idle_output()
+        if phases.torque_guarded(self._phase):
             supervision.guard(self, now)
         if self._phase == ArmPhase.CLOSING:
             closing.step(self, now)
@@ -236,26 +250,30 @@ class ArmController:
 
     def let_go(self, now: float, reason: str, extra: Mapping[str, Scalar]) -> None:
         """Let go at once: from where the arms are, open outward, then go to rest."""
+        self.open_from_here(now, ArmPhase.RELEASING)
+        self.emit("released", self.hug.embrace_id, reason=reason, **extra)
+
+    def stop_and_open(self, now: float) -> None:
+        """The emergency stop's way out: every joint stops its own move where it is, and the
+        arms open from there at once, exactly as a release opens, then stand still, open, in
+        ``stopped`` (no rest: that waits for an operator's reset)."""
+        self.open_from_here(now, ArmPhase.STOPPED, to_rest=False)
+
+    def open_from_here(self, now: float, phase: ArmPhase, to_rest: bool = True) -> None:
+        """Drop every move and gesture, then open outward from the measured pose with the
+        release's acceleration (and on to rest with ``to_rest``)."""
         ref, measured = self.reference(), self.measured()
         self._fold_gestures(now)
         ref.reset(measured)
         ref.accel, ref.jerk = self.s.release_accel_dps2, self.s.release_jerk_dps3
         self.clear_motion()
-        self.enter(ArmPhase.RELEASING)
-        self.motion.waypoints = poses.opening_waypoints(measured)
-        self.head_for(self.motion.waypoints[0])
-        self.emit("released", self.hug.embrace_id, reason=reason, **extra)
-
-    def open_in_place(self, speed_dps: float) -> None:
-        """Open to the hug request at the arms' lift, staying in this phase (stopped)."""
-        ref, measured = self.reference(), self.measured()
-        self.motion.opens_at_s = None
-        if is_open(measured):
-            return
-        ref.reset(measured)
-        self.cruise()
-        self.motion.waypoints = poses.opening_waypoints(measured)[:1]
-        self.head_for(self.motion.waypoints[0], speed_dps)
+        self.enter(phase)
+        waypoints = poses.opening_waypoints(measured)
+        if not to_rest:
+            waypoints = [] if is_open(measured) else waypoints[:1]
+        self.motion.waypoints = waypoints
+        if waypoints:
+            self.head_for(waypoints[0])
 
     def _fold_gestures(self, now: float) -> None:
         """Make the running gestures part of the reference, so dropping them is smooth."""

@@ -16,6 +16,8 @@ class Command:
     id: str
     kind: str
     params: Mapping[str, Scalar] = field(default_factory=dict)
+    sender: str = ""
+    """Who sent it (the ArmCommand's ``sender``), for the e-stop's and the reset's events."""
 
 
 @dataclass(frozen=True)

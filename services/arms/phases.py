@@ -15,11 +15,13 @@ its own), and once feedback is good again the controller opens them and rests
     squeezing  -> embraced, gesture, releasing, stopped, fault
     releasing  -> rest, moving, inviting, closing, stopped, fault
     stopped    -> moving, fault
-    fault      -> rest, releasing
+    fault      -> rest, releasing, stopped
 
 Staying in a phase is always allowed. ``closing`` goes back to ``inviting`` when the user
 changes their mind before contact (behavior's ``invite``). ``releasing`` goes on to inviting
-or closing only on its last leg, once the arms are open (``commands.refusal``).
+or closing only on its last leg, once the arms are open (``commands.refusal``). ``stopped`` is
+the latched emergency stop: it is left for ``moving`` (to rest) only by an operator's reset,
+and a fault during it comes back to ``stopped``, not to rest.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ TRANSITIONS: Mapping[ArmPhase, frozenset[ArmPhase]] = {
     SQUEEZING: frozenset({EMBRACED, GESTURE}) | _LET_GO,
     RELEASING: frozenset({REST, MOVING, INVITING, CLOSING}) | _EVERYWHERE,
     STOPPED: frozenset({MOVING, FAULT}),
-    FAULT: frozenset({REST, RELEASING}),
+    FAULT: frozenset({REST, RELEASING, STOPPED}),
 }
 
 

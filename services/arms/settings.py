@@ -130,17 +130,16 @@ class ArmsSettings:
     tracking_fault_s: float = setting(
         0.3, "how long a tracking error may last before it is a fault, s", lo=0.0, hi=5
     )
-    estop_open_after_s: float = setting(
-        0.5, "after an emergency stop the arms stand still this long, then open, s", lo=0, hi=10
-    )
-    estop_open_dps: float = setting(
-        10.0, "speed of the opening after an emergency stop, deg/s", lo=1, hi=36
-    )
     limit_margin_deg: float = setting(
         1.0, "targets keep this far inside the joint 2 and 3 ranges, deg", lo=0, hi=20
     )
     senders: tuple[str, ...] = setting(
         ("behavior",), "who may command the arms (the sender named in each ArmCommand)"
+    )
+    operators: tuple[str, ...] = setting(
+        ("console", "operator"),
+        "who may stop the arms and reset an emergency stop, on arms/operator (the sender named "
+        "in the ArmCommand; none: only a restart of the arms ends an e-stop)",
     )
     command_max_age_s: float = setting(
         2.0,

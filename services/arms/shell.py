@@ -33,6 +33,7 @@ from common.config import Source
 from common.fields import Scalar
 from common.messages import ArmCommand, ArmEvent, ArmState, Heartbeat
 from common.runtime import Service, ServiceSpec
+from services.arms import admission
 from services.arms.admission import CommandGate
 from services.arms.core import ArmController
 from services.arms.driver import ArmDriver, BusDriver, combined
@@ -87,9 +88,11 @@ class ArmsShell:
         self.last_phase = ""
         self.silent_ticks = 0
         self.gate = CommandGate.of(settings.senders, settings.command_max_age_s)
+        self.operator_gate = CommandGate.of(settings.operators, settings.command_max_age_s)
         self.refused_commands = 0
         k = service.keys
         service.subscribe(k.arms_command, ArmCommand, self._on_command, critical=True)
+        service.subscribe(k.arms_operator, ArmCommand, self._on_operator, critical=True)
         service.subscribe(k.heartbeat(BEHAVIOR), Heartbeat, self._on_heartbeat, critical=True)
         service.watch_alive(self._on_alive, pattern=BEHAVIOR, critical=True)
         service.thread(self.loop.run, name="arms-control")
@@ -98,6 +101,9 @@ class ArmsShell:
     # worker thread: hand over only ----------------------------------------------------------
     def _on_command(self, msg: ArmCommand, _key: str) -> None:
         self.inputs.put(_Input("command", msg, at=time.time()))
+
+    def _on_operator(self, msg: ArmCommand, _key: str) -> None:
+        self.inputs.put(_Input("operator", msg, at=time.time()))
 
     def _on_heartbeat(self, msg: Heartbeat, _key: str) -> None:
         self.inputs.put(_Input("heartbeat", at=self.clock.now()))
@@ -116,8 +122,8 @@ class ArmsShell:
                 item = self.inputs.get_nowait()
             except queue.Empty:
                 break
-            if item.kind == "command":
-                events += self._command(item.payload, item.at, now)
+            if item.kind in ("command", "operator"):
+                events += self._command(item.payload, item.at, now, item.kind == "operator")
             elif item.kind == "heartbeat":
                 self.core.heartbeat(item.at)
             else:
@@ -137,11 +143,19 @@ class ArmsShell:
             log.info("phase %s", out.phase)
             self.last_phase = str(out.phase)
 
-    def _command(self, msg: ArmCommand, received: float, now: float) -> list[Event]:
+    def _command(
+        self, msg: ArmCommand, received: float, now: float, operator: bool = False
+    ) -> list[Event]:
         """Admit (``admission``), then carry out; a refused command never reaches the core, so
-        it cannot count as behavior's heartbeat either."""
+        it cannot count as behavior's heartbeat either. An operator's command (``operator``:
+        it came on arms/operator) passes the operators' gate, and is no heartbeat."""
         log.info("command %s %s from %s %s", msg.kind, msg.id, msg.sender, dict(msg.params))
-        verdict = self.gate.check(msg.sender, msg.seq, msg.t, msg.kind, received)
+        wrong_way = admission.channel_refusal(msg.kind, operator)
+        if wrong_way is not None:
+            self.refused_commands += 1
+            return [Event("refused", msg.id, {"command": msg.kind, "reason": wrong_way})]
+        gate = self.operator_gate if operator else self.gate
+        verdict = gate.check(msg.sender, msg.seq, msg.t, msg.kind, received)
         if not verdict.take:
             self.refused_commands += 1
             why = verdict.objection or "refused"
@@ -150,7 +164,10 @@ class ArmsShell:
             log.warning(
                 "%s taken although %s: letting go is always safe", msg.kind, verdict.objection
             )
-        return self.core.command(Command(msg.id, msg.kind, dict(msg.params)), now)
+        command = Command(msg.id, msg.kind, dict(msg.params), sender=msg.sender)
+        if operator:
+            return self.core.operator_command(command, now)
+        return self.core.command(command, now)
 
     def _publish_state(self, phase: str, readings: dict[str, Any]) -> None:
         if any(arm not in readings for arm in ARMS):

@@ -68,8 +68,6 @@ class Motion:
     """Where each stopped joint stopped, and its torque then (for the ``closed`` event)."""
     paused: np.ndarray = field(default_factory=lambda: np.zeros(SHAPE, dtype=bool))
     """While closing: the joints held short of the other arm (closing.py's clearance rule)."""
-    opens_at_s: float | None = None
-    """After an e-stop: when the still arms begin to open."""
 
     def clear(self) -> None:
         """Forget the plan and the contacts (the reference stays where it is)."""
@@ -77,7 +75,6 @@ class Motion:
         self.on_body[:] = False
         self.stop_detail = {}
         self.paused[:] = False
-        self.opens_at_s = None
 
 
 @dataclass

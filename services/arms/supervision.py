@@ -1,6 +1,6 @@
 """The safety rules the controller applies every control period, before any progress: trust in
-the driver's feedback (and recovery once it is back), the watchdog on behavior, the lean-back
-release, the e-stop's pause and the tracking check.
+the driver's feedback (and recovery once it is back, into the latched e-stop if one is), the
+watchdog on behavior, the lean-back release and the tracking check.
 
 Each rule is a module-level function the controller calls by name, so that
 tests/unit/test_safety_rules_are_tested.py can switch each one off and see a test fail.
@@ -58,11 +58,16 @@ def take_feedback(c: ArmController, now: float, fb: Feedback | None) -> None:
 
 
 def recover(c: ArmController) -> None:
-    """Feedback is back and believable: open from wherever the arms are, then rest."""
+    """Feedback is back and believable: open from wherever the arms are, then rest; under a
+    latched e-stop, open and stay ``stopped``."""
     measured = c.measured()
     after = c.fault_reason
     c.fault_reason = ""
     c.motion.ref = JerkLimitedReference(measured, c.s.accel_dps2, c.s.jerk_dps3)
+    if c.estop_latched:
+        c.stop_and_open(c.feedback.last_fresh_s)
+        c.emit("stopped", "", by=c.estop_by, after=after)
+        return
     if poses.at_pose(measured, poses.REST):
         c.enter(ArmPhase.REST)
         if after != WAITING:
@@ -125,13 +130,3 @@ def guard(c: ArmController, now: float) -> None:
 def watchdog(c: ArmController, now: float) -> str | None:
     """Why behavior can no longer be trusted with the person, or None."""
     return c.behavior.untrusted(now, c.s.watchdog_s)
-
-
-def after_estop(c: ArmController, now: float) -> None:
-    """After an emergency stop: stand still a moment, then open slowly (at once if the
-    person leans back), and hold there until ``rest``."""
-    if c.motion.opens_at_s is None:
-        return
-    leaning = lean_back(c.feedback.torques, np.full(SHAPE, c.s.release_nm)) is not None
-    if now >= c.motion.opens_at_s or leaning:
-        c.open_in_place(c.s.estop_open_dps)

@@ -16,6 +16,8 @@ class Phase(enum.StrEnum):
     SQUEEZING = "squeezing"
     RELEASING = "releasing"
     FAULT = "fault"
+    STOPPED = "stopped"
+    """The arms' emergency stop is latched: nothing is sent until an operator resets it."""
 
 
 HOLDING: Final = frozenset(

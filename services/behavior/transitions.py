@@ -14,6 +14,11 @@
     RELEASING --arms released / at rest--> IDLE, which invites again only once the user has left
     RELEASING --no answer within release_ack_timeout_s--> FAULT (release re-sent meanwhile)
     any --needed service lost / arm fault--> FAULT (release sent) --cause gone--> IDLE (rest sent)
+    any --the arms' e-stop latched (stopped)--> STOPPED --an operator's reset--> IDLE (nothing sent)
+
+In STOPPED behavior never sends a command that could move the arms, rest included: only the
+operator's reset (on arms/operator, to the arms) ends an emergency stop, and behavior leaves
+STOPPED when the arms report it (``_while_stopped``).
 
 This module holds the step and the rules of the approach, the contact and the arms' reports;
 the others are each in their own module: ``timers`` (what expires), ``release`` (letting go and
@@ -46,8 +51,15 @@ from services.behavior.events import (
     WizardTrigger,
 )
 from services.behavior.gestures import on_gesture
-from services.behavior.memory import HugMemory, Out, goto, initial_state, silent_services
-from services.behavior.outputs import Command, MoveArms, Say
+from services.behavior.memory import (
+    HugMemory,
+    Out,
+    clear_hug,
+    goto,
+    initial_state,
+    silent_services,
+)
+from services.behavior.outputs import Answer, Command, MoveArms, Say
 from services.behavior.phases import HOLDING, IN_HUG, Phase
 from services.behavior.release import (
     end_invite,
@@ -62,6 +74,8 @@ from services.behavior.rules import HugRules
 from services.behavior.timers import advance
 from services.behavior.wizard_rules import on_wizard
 
+ESTOP_REFUSAL: Final = "emergency stop"
+"""How the arms' refusals begin while their e-stop is latched (services/arms/commands.py)."""
 ARMS_SERVICE: Final = "arms"
 """The service that sends the ArmEvents; losing it forgets its arm fault (a new one reports its
 own), so a restarted arms process that starts at rest cannot hold FAULT forever."""
@@ -70,6 +84,9 @@ own), so a restarted arms process that starts at rest cannot hold FAULT forever.
 def step(state: HugMemory, event: Event) -> tuple[HugMemory, tuple[Command, ...]]:
     """Advance the timers to ``event.t``, then handle the event."""
     state = _note_input(state, event)
+    if state.phase is Phase.STOPPED:
+        state, out = _while_stopped(state, event)
+        return state, tuple(out)
     state, timed = advance(state, event.t)
     state, handled = _dispatch(state, event)
     return state, (*timed, *handled)
@@ -308,6 +325,12 @@ def _on_stale(state: HugMemory, t: float, which: str) -> Out:
 def _on_arms(state: HugMemory, ev: ArmsReport) -> Out:
     t = ev.t
     match ev.kind:
+        case "stopped":
+            return _stopped(state, t)
+        case "refused" if str(ev.detail.get("reason", "")).startswith(ESTOP_REFUSAL):
+            return _stopped(state, t)  # a latch from before this process started
+        case "released" if ev.detail.get("reason") == "estop":
+            return state, []  # "stopped" follows: no release echoed into a stopped robot
         case "released":
             return _arms_released(state, t, str(ev.detail.get("reason", "arm")))
         case "at_rest":
@@ -365,6 +388,31 @@ def _arm_refused(state: HugMemory, t: float) -> Out:
     if state.phase in (Phase.CLOSING, Phase.EMBRACED):
         return release_now(state, t, "arm_refused")
     return state, []
+
+
+def _stopped(state: HugMemory, t: float) -> Out:
+    """The arms latched an emergency stop (and are opening by themselves): forget the hug,
+    send nothing, wait for an operator's reset."""
+    state = replace(no_pending_release(clear_hug(state)), await_user_leave=True)
+    return goto(state, Phase.STOPPED, t, "estop")
+
+
+def _while_stopped(state: HugMemory, event: Event) -> Out:
+    """STOPPED: no timer runs and nothing is sent but what an operator asks of the face or
+    console (a release, which only opens); the arms' ``reset`` ends it."""
+    t = event.t
+    match event:
+        case ArmsReport(kind="reset"):
+            state = replace(state, arms_ok=True, await_user_leave=True)
+            return goto(state, Phase.IDLE, t, "estop_reset")
+        case WizardTrigger(action="release"):
+            note = "emergency stop: the arms are open and stay so until an operator resets them"
+            release = MoveArms(t, ArmCommandKind.RELEASE, {"reason": "wizard"})
+            return state, [release, Answer(t, "release", True, note)]
+        case WizardTrigger(action=action):
+            return state, [Answer(t, action, False, "emergency stop: an operator must reset")]
+        case _:
+            return state, []
 
 
 # -------------------------------------------------------------------------- a stateful holder

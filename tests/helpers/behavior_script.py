@@ -110,6 +110,7 @@ _MORE: dict[Phase, tuple[Phase, list[Event]]] = {
     Phase.SQUEEZING: (Phase.HUGGING, [GestureDetected(HUG_T + 0.2, "squeeze")]),
     Phase.RELEASING: (Phase.HUGGING, [StaleInput(HUG_T + 0.2, "chest")]),
     Phase.FAULT: (Phase.HUGGING, [ServiceLost(HUG_T + 0.2, "perception")]),
+    Phase.STOPPED: (Phase.HUGGING, [ArmsReport(HUG_T + 0.2, "stopped", {"by": "console"})]),
 }
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from common.keys import Keys
-from common.messages import ArmEvent, ServiceStatus, SimTruth
+from common.messages import ArmCommand, ArmEvent, ServiceStatus, SimTruth
 from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender, behavior_command
-from tests.helpers.procs import Proc, Procs, wait_until
+from tests.helpers.procs import HUGGIEBOT, Proc, Procs, loopback_env, wait_until
 
 KEYS = Keys("huggie")
 FREE_HOLD_S = 0.3
@@ -180,3 +181,25 @@ class SimRig(WorldWatch):
         at = time.time()
         self.tx.put(KEYS.arms_command, behavior_command(kind, f"test-{kind}-{int(at)}", **params))
         return at
+
+    def operator_estop(self) -> float:
+        """An operator's e-stop on arms/operator, as the console sends it."""
+        at = time.time()
+        stop = behavior_command("estop", f"test-estop-{int(at)}").to_dict()
+        self.tx.put(KEYS.arms_operator, ArmCommand(**{**stop, "sender": "console"}))
+        return at
+
+    def operator(self, action: str) -> subprocess.CompletedProcess[str]:
+        """``huggiebot operator ACTION``, the operator's own command, on this robot's bus."""
+        return subprocess.run(
+            [*HUGGIEBOT, "operator", action, "--timeout", "10"],
+            env=loopback_env(self.port),
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+
+    def arms_phase(self) -> str:
+        latest = [m for m in self.status.snapshot() if m.service == "arms"]
+        return str(latest[-1].detail.get("phase")) if latest else "unknown"

@@ -213,21 +213,26 @@ def test_the_watchdog_opens_the_arms_when_behavior_goes_silent() -> None:
     assert world_of(rig).touches() == []
 
 
-def test_estop_halts_the_arms_mid_closing_and_rest_rearms() -> None:
+def test_estop_mid_closing_frees_the_person_at_once_and_only_a_reset_rearms() -> None:
     rig = sim_rig(Torso(1.0, 1.66))
     rig.send("invite", "i")
     rig.run_until("invite_reached", 15)
     rig.send("embrace", "e", height_m=1.66)
-    rig.run(1.0)
+    rig.run_until("closed", 30)
+    assert world_of(rig).touches()
     got = rig.send("estop", "x")
-    assert got[-1].kind == "released" and got[-1].detail["reason"] == "estop"
-    rig.run(0.3)
-    state = world_of(rig).joint_state()
-    assert np.abs(state.velocities_dps).max() < 1.0
-    held = state.angles_deg.copy()
-    rig.run(1.0)
-    # zero velocity holds the arms where they stopped (the firmware loop settles within 1°)
-    assert np.abs(world_of(rig).joint_state().angles_deg - held).max() < 1.0
-    assert rig.send("gesture", "g", gesture="rub")[0].kind == "refused"
-    rig.send("rest", "r")
+    assert [e.kind for e in got] == ["accepted", "released", "stopped"]
+    assert got[1].detail["reason"] == "estop"
+    free = None
+    for step in range(150):  # 1.5 s, the promise
+        rig.step()
+        if not world_of(rig).touches():
+            free = step
+            break
+    assert free is not None, "still touching the person 1.5 s after the e-stop"
+    rig.run(4.5)  # open all the way at the release's speed, then stand still
+    assert rig.phase() == "stopped" and poses.is_open(world_of(rig).joint_state().angles_deg)
+    for kind in ("gesture", "rest", "invite"):
+        assert rig.send(kind, kind, gesture="rub")[0].kind == "refused", kind
+    assert rig.send("reset", "z")[-1].kind == "reset"
     rig.run_until("at_rest", 20)

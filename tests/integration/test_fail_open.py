@@ -59,6 +59,9 @@ UPRIGHT_M = 0.02
 """The torso this close to where the person stands counts as back (its spring settles it in
 about 2 s after a lean-back)."""
 RESULTS: list[Outcome] = []
+STOPPED_WATCH_S = 8.0
+"""How long the latched e-stop is watched: longer than behavior's fault hold (6 s), after which
+it once sent the ``rest`` that re-armed the arms by itself."""
 
 
 @pytest.fixture(scope="module")
@@ -140,10 +143,23 @@ def test_malformed_messages_on_every_key_disturb_nothing(rig: SimRig) -> None:
     outcome.notes["dropped_invalid"] = wait_until(counted, 5)
 
 
-def test_estop_during_a_hug_stops_then_opens(rig: SimRig) -> None:
-    _fault_case(rig, "e-stop", lambda: rig.command("estop"))
-    time.sleep(1.0)
-    rig.command("rest")  # the operator re-arms; the next visitor must be hugged again
+def test_estop_during_a_hug_frees_the_person_and_latches_until_an_operator_resets(
+    rig: SimRig,
+) -> None:
+    """The console's e-stop mid-hug frees the person; then nothing behavior does takes the
+    arms out of ``stopped`` (it once sent ``rest`` 6.3 s later, and the arms took it), and the
+    operator's own command resets them; the next case's visitor is hugged again."""
+    free_s = _fault_case(rig, "e-stop", rig.operator_estop).free_s
+    latched_since = len(rig.events.snapshot())
+    time.sleep(max(0.0, STOPPED_WATCH_S - free_s))
+    after = rig.events.snapshot()[latched_since:]
+    moved = [e for e in after if e.kind == "accepted" and e.detail.get("command") != "release"]
+    assert moved == [], f"a command was carried out under the e-stop: {moved}"
+    assert rig.arms_phase() == "stopped"
+    done = rig.operator("reset")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "reset" in done.stdout
+    wait_until(lambda: rig.arms_phase() in ("moving", "rest"), 10)
 
 
 @pytest.mark.parametrize("service", ["arms", "behavior", "perception", "sensor", "vision"])

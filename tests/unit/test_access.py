@@ -48,6 +48,8 @@ def test_who_may_move_the_arms() -> None:
         return {i for i in access.IDENTITIES if access.may_put(i, ROBOT, key)}
 
     assert putters(KEYS.arms_command) == {"behavior"}
+    # the e-stop's reset: a person's act, from the console or the operator's command line
+    assert putters(KEYS.arms_operator) == {"console", "operator"}
     assert putters(KEYS.heartbeat("behavior")) == {"behavior"}
     for arm in ARMS:
         assert putters(KEYS.driver_command(arm)) == {"arms"}
@@ -98,6 +100,7 @@ def test_readers_receive_only_what_they_read() -> None:
         f"{ROOT}/{ROBOT}/{k}"
         for k in (
             "arms/command",
+            "arms/operator",
             "heartbeat/behavior",
             *(f"driver/arms/{a}/feedback" for a in ARMS),
         )

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from services.arms import poses
+from common.messages import ArmCommandKind
+from services.arms import admission, poses
 from services.arms.admission import MEMORY, CommandGate
+from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
 
 pytestmark = pytest.mark.unit
@@ -108,3 +110,19 @@ def test_invite_while_closing_backs_out_to_the_invitation_but_not_once_closed() 
 def fake(rig: Rig) -> FakeArms:
     assert isinstance(rig.arms, FakeArms)
     return rig.arms
+
+
+def test_a_reset_comes_only_on_the_operators_channel_which_carries_nothing_else() -> None:
+    refusal = admission.channel_refusal  # looked up here, so the switch-off test reaches it
+    assert refusal("reset", on_operator_channel=True) is None
+    assert refusal("estop", on_operator_channel=True) is None
+    assert "only on arms/operator" in str(refusal("reset", on_operator_channel=False))
+    for kind in ArmCommandKind:
+        if kind not in (ArmCommandKind.ESTOP, ArmCommandKind.RESET):
+            assert refusal(kind, on_operator_channel=False) is None
+            assert "carries only estop and reset" in str(refusal(kind, True))
+    operators = CommandGate.of(ArmsSettings().operators, 2.0)
+    assert operators.check("console", 1, NOW, "reset", NOW).take
+    assert operators.check("operator", 1, NOW, "reset", NOW).take
+    assert not operators.check("behavior", 2, NOW, "reset", NOW).take  # a reset is no loosening
+    assert not operators.check("console", 1, NOW, "reset", NOW + 0.1).take  # a replay

@@ -16,7 +16,7 @@ import pytest
 
 from common.messages import ARM_PHASES, ArmCommandKind, ArmPhase
 from services.arms import commands, phases, poses
-from services.arms.core import Feedback
+from services.arms.core import Command, Feedback
 from services.arms.limits import ELBOW, INVOLVED, LIFT, SHOULDER
 from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
@@ -324,27 +324,70 @@ def test_watchdog_leaves_arms_at_rest_alone() -> None:
     assert rig.kinds() == []
 
 
-def test_estop_stops_every_joint_and_needs_rest_to_rearm() -> None:
+def test_estop_latches_until_an_operators_reset() -> None:
+    """An e-stop opens the arms and then refuses every move, rest included, through a fault
+    and its recovery, until a reset; only then do the arms go to rest and take commands."""
     rig = Rig()
     fake(rig).contact_inward_deg = {j: 30.0 for j in INVOLVED}
     rig.send("invite")
     rig.run_until("invite_reached", 15)
     rig.send("embrace", "e1", height_m=1.66)
     rig.run(1.0)
-    got = rig.send("estop", "x1")
-    assert [e.kind for e in got] == ["accepted", "released"]
-    assert got[1].detail["reason"] == "estop"
-    out = rig.step()
-    assert out.phase == "stopped" and not out.velocities_dps.any()
-    held = fake(rig).angles.copy()
-    rig.run(S.estop_open_after_s - 0.05)
-    assert np.abs(fake(rig).angles - held).max() == 0
-    for kind, params in (("invite", {}), ("embrace", {"height_m": 1.7}), ("gesture", {})):
-        refused = rig.send(kind, **params)
-        assert refused[0].kind == "refused" and "rest" in str(refused[0].detail["reason"])
-    assert rig.send("rest", "r1")[0].kind == "accepted"
+    got = rig.core.command(Command("x1", "estop", {}, sender="console"), rig.now)
+    assert [e.kind for e in got] == ["accepted", "released", "stopped"]
+    assert got[1].detail["reason"] == "estop" and got[2].detail["by"] == "console"
+    assert rig.step().phase == "stopped"
+    assert "latched (console)" in str(rig.core.summary()["estop"])
+    rig.run(3.0)
+    assert poses.is_open(fake(rig).angles) and rig.phase() == "stopped"
+
+    def everything_but_reset_is_refused() -> None:
+        for kind in ArmCommandKind:
+            if kind in (ArmCommandKind.RELEASE, ArmCommandKind.ESTOP, ArmCommandKind.RESET):
+                continue
+            params = {"height_m": 1.7} if kind == "embrace" else {"gesture": "rub"}
+            answer = rig.send(kind, f"late-{kind}", **params)
+            assert answer[0].kind == "refused", kind
+            assert "an operator must reset" in str(answer[0].detail["reason"])
+        assert [e.kind for e in rig.send("release", "r")] == ["accepted", "released"]
+        rig.run(0.5)
+        assert rig.phase() == "stopped"
+
+    everything_but_reset_is_refused()
+    rig.feedback_ok = False  # a fault under the latch
+    rig.run(0.3)
+    assert rig.phase() == "fault"
+    rig.feedback_ok = True
+    rig.run(S.recover_s + 1.0)
+    assert rig.phase() == "stopped" and rig.kinds()[-1] == "stopped"
+    everything_but_reset_is_refused()
+
+    got = rig.core.operator_command(Command("z1", "reset", {}, sender="operator"), rig.now)
+    assert [e.kind for e in got] == ["accepted", "reset"]
+    assert got[1].detail == {"by": "operator", "phase": "stopped", "latched": True}
+    assert "estop" not in rig.core.summary()
     rig.run_until("at_rest", 30)
     assert rig.send("invite")[0].kind == "accepted"
+    again = rig.send("reset", "z2")  # nothing latched: still answered, for behavior's sake
+    assert again[-1].kind == "reset" and again[-1].detail["latched"] is False
+
+
+def test_estop_around_a_person_opens_at_once_as_a_release_does() -> None:
+    """The e-stop's way out is the release's own opening, from the first step: no pause, no
+    slower speed (a stopped robot must not keep anyone held); then it stays open."""
+    opened = {}
+    for kind in ("estop", "release"):
+        rig = embraced_rig()
+        held = fake(rig).angles.copy()
+        rig.send(kind, "x")
+        rig.run(0.5)
+        opened[kind] = ((held - fake(rig).angles) * poses.INWARD)[:, [SHOULDER, ELBOW]]
+        assert (opened[kind] > 3.0).all(), kind
+        if kind == "estop":
+            rig.run(8.0)
+            assert poses.is_open(fake(rig).angles) and rig.phase() == "stopped"
+            assert rig.send("invite")[0].kind == "refused"
+    np.testing.assert_allclose(opened["estop"], opened["release"], atol=0.5)
 
 
 def test_commands_outside_the_limits_or_out_of_turn_are_refused_with_a_reason() -> None:
@@ -457,35 +500,6 @@ def test_release_is_accepted_and_answered_in_every_phase(phase: str) -> None:
     assert np.abs(fake(rig).angles - poses.REST).max() < 0.5 or phase == "stopped"
 
 
-def test_estop_around_a_person_stands_still_then_opens_slowly() -> None:
-    rig = embraced_rig()
-    rig.send("estop", "x")
-    held = fake(rig).angles.copy()
-    rig.run(S.estop_open_after_s - 0.02)
-    assert np.abs(fake(rig).angles - held).max() == 0
-    rig.run(1.0)
-    outward = (held - fake(rig).angles) * poses.INWARD
-    assert (outward[:, [SHOULDER, ELBOW]] > 3.0).all()
-    speeds = np.array([np.abs(entry[2][:, :3]).max() for entry in rig.log[-100:]])
-    assert speeds.max() <= S.estop_open_dps + 0.5 * S.position_gain
-    rig.run(8.0)
-    assert poses.closure_deg(fake(rig).angles) <= 2.5
-    assert rig.phase() == "stopped"
-    assert rig.send("invite")[0].kind == "refused"
-    rig.send("rest", "r")
-    rig.run_until("at_rest", 30)
-
-
-def test_a_lean_back_during_an_estop_pause_opens_at_once() -> None:
-    rig = embraced_rig()
-    rig.send("estop", "x")
-    held = fake(rig).angles.copy()
-    fake(rig).extra = lambda t: torque_on(0, ELBOW, 25.0 * poses.INWARD[0, ELBOW])
-    rig.run(0.3)
-    outward = (held - fake(rig).angles) * poses.INWARD
-    assert (outward[:, [SHOULDER, ELBOW]] > 0.2).any()
-
-
 def test_stale_feedback_from_either_arm_is_a_fault() -> None:
     rig = embraced_rig()
     good = fake(rig).feedback()
@@ -588,7 +602,13 @@ def test_the_transition_table_covers_every_phase_and_traps_nobody() -> None:
             assert ArmPhase.FAULT in following and phases.allowed(phase, ArmPhase.STOPPED)
         if phase in phases.HOLDING:
             assert ArmPhase.RELEASING in following
-    assert phases.TRANSITIONS[ArmPhase.FAULT] == {ArmPhase.REST, ArmPhase.RELEASING}
+    # out of a fault: open (and rest), or back into a latched e-stop
+    assert phases.TRANSITIONS[ArmPhase.FAULT] == {
+        ArmPhase.REST,
+        ArmPhase.RELEASING,
+        ArmPhase.STOPPED,
+    }
+    assert phases.TRANSITIONS[ArmPhase.STOPPED] == {ArmPhase.MOVING, ArmPhase.FAULT}
     for start in ArmPhase:  # every phase has a way back to rest
         seen, todo = {start}, [start]
         while todo:

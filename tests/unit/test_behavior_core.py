@@ -311,9 +311,11 @@ def test_an_active_gesture_breaks_the_hold_run() -> None:
 # ---------------------------------------------------------------------------------- release
 
 ALL_PHASES = list(Phase)
+BEHAVIOR_HOLDS = [p for p in Phase if p is not Phase.STOPPED]
+"""In STOPPED the arms' latched e-stop holds the arms open, and behavior sends nothing."""
 
 
-@pytest.mark.parametrize("phase", ALL_PHASES)
+@pytest.mark.parametrize("phase", BEHAVIOR_HOLDS)
 def test_contact_off_releases_in_every_state(phase: Phase) -> None:
     state = reach(phase, GUARD0)
     t = HUG_T + 0.3
@@ -322,7 +324,7 @@ def test_contact_off_releases_in_every_state(phase: Phase) -> None:
     assert state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
 
 
-@pytest.mark.parametrize("phase", ALL_PHASES)
+@pytest.mark.parametrize("phase", BEHAVIOR_HOLDS)
 def test_torque_release_releases_in_every_state_despite_the_guard(phase: Phase) -> None:
     state = reach(phase, HugRules(regrip_guard_s=0.8))
     t = HUG_T + 0.3
@@ -537,6 +539,65 @@ def test_an_invite_refused_by_the_arms_ends_the_invitation() -> None:
     assert state.phase is Phase.IDLE
     state, cmds = feed(state, [seen(3.0), seen(4.0)])
     assert cmds == ()  # not invited again while the same person stands there
+
+
+# ----------------------------------------------------------------------- the latched e-stop
+
+
+@pytest.mark.parametrize("phase", BEHAVIOR_HOLDS)
+def test_the_arms_estop_stops_behavior_in_every_phase_and_nothing_is_echoed(phase: Phase) -> None:
+    state = reach(phase)
+    t = state.since + 0.1
+    state, cmds = feed(
+        state,
+        [
+            ArmsReport(t, "released", {"reason": "estop", "was": "embraced"}),
+            ArmsReport(t, "stopped", {"by": "console"}),
+        ],
+    )
+    assert arm(cmds) == [] and state.phase is Phase.STOPPED
+    assert phases(cmds) in ([Phase.STOPPED], [])
+
+
+def test_behavior_never_ends_an_estop_only_the_operators_reset_does() -> None:
+    """Whatever happens while stopped (faults and their end, the arms at rest, services lost
+    and back, a visitor walking up, gestures, a minute of ticks) behavior sends nothing that
+    could move the arms, rest included; the arms' report of an operator's reset ends it."""
+    state = reach(Phase.STOPPED)
+    t = HUG_T + 0.5
+    events: list[Event] = [
+        ArmsReport(t, "fault", {"reason": "lost feedback"}),
+        ArmsReport(t + 1, "at_rest"),
+        ServiceLost(t + 2, "arms"),
+        ServicesReady(t + 3),
+        UserGone(t + 4),
+        seen(t + 5),
+        seen(t + 6, approaching=True, distance_m=1.0),
+        ContactOn(t + 7, has_baseline=True),
+        GestureDetected(t + 8, "squeeze"),
+        ContactOff(t + 9),
+        ArmsReport(t + 10, "refused", {"reason": "emergency stop: an operator must reset"}),
+        ArmsReport(t + 11, "released", {"reason": "command"}),
+        *_ticks(t + 12, t + 72, dt=0.5),
+    ]
+    state, cmds = feed(state, events)
+    assert arm(cmds) == [] and phases(cmds) == [] and state.phase is Phase.STOPPED
+    state, cmds = step(state, ArmsReport(t + 80, "reset", {"by": "operator", "latched": True}))
+    assert phases(cmds) == [Phase.IDLE] and arm(cmds) == []
+    state, cmds = feed(state, [UserGone(t + 81), *(seen(t + 82 + 0.1 * i) for i in range(5))])
+    assert arm(cmds, "invite"), "after the reset the robot invites again"
+
+
+def test_a_behavior_started_under_a_latched_estop_stops_on_the_arms_refusal() -> None:
+    state, cmds = step(
+        reach(Phase.INVITING),
+        ArmsReport(
+            2.5,
+            "refused",
+            {"command": "invite", "reason": "emergency stop: an operator must reset the arms"},
+        ),
+    )
+    assert arm(cmds) == [] and state.phase is Phase.STOPPED
 
 
 # ------------------------------------------------------------------- acknowledged release
@@ -922,6 +983,9 @@ def test_no_reachable_state_can_trap_a_person(
         state, cmds = step(state, event)
         changes = phases(cmds)
         assert not changes or changes[-1] is state.phase  # the last change is the phase
+        if state.phase is Phase.STOPPED:  # the arms' latched e-stop holds them open
+            assert not arm(cmds)
+            continue
         assert not released(cmds) or state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
         _assert_release_is_at_hand(state, event.t + 0.05)
         _assert_no_dead_end(state, event.t + 0.05)

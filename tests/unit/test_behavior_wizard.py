@@ -220,7 +220,9 @@ def test_an_operators_release_is_accepted_in_every_phase_and_mode(
     [a] = answers(cmds)
     assert a.accepted and a.action == "release"
     assert [c.kind for c in arm(cmds)] in (["release"], ["rest"])
-    assert after.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
+    assert after.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT, Phase.STOPPED)
+    if phase is Phase.STOPPED:
+        assert after.phase is Phase.STOPPED and "operator resets" in a.reason
 
 
 @pytest.mark.parametrize("action", WIZARD_ACTIONS)

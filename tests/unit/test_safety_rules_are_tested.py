@@ -110,6 +110,41 @@ def _refuse_release_when_stopped(real: Callable[..., Any]) -> Callable[..., Any]
     return refusal
 
 
+def _stand_still(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def stop(c: core.ArmController, _now: float) -> None:
+        c.clear_motion()
+        c.enter(phases.STOPPED)
+
+    return stop
+
+
+def _latch_ignored(real: Callable[..., Any]) -> Callable[..., Any]:
+    def refusal(c: core.ArmController, cmd: core.Command) -> str | None:
+        latched, c.estop_latched = c.estop_latched, False
+        try:
+            result: str | None = real(c, cmd)
+        finally:
+            c.estop_latched = latched
+        return result
+
+    return refusal
+
+
+def _recover_unlatched(real: Callable[..., Any]) -> Callable[..., Any]:
+    def recover(c: core.ArmController) -> None:
+        latched, c.estop_latched = c.estop_latched, False
+        real(c)
+        c.estop_latched = latched
+
+    return recover
+
+
+def _as_usual(_real: Callable[..., Any]) -> Callable[..., Any]:
+    """STOPPED handled as any other phase."""
+    dispatch: Callable[..., Any] = behavior_transitions._dispatch
+    return dispatch
+
+
 def _invite_while_releasing(real: Callable[..., Any]) -> Callable[..., Any]:
     def refusal(self: core.ArmController, cmd: core.Command) -> str | None:
         if cmd.kind == "invite" and self.phase == "releasing":
@@ -216,11 +251,25 @@ RULES = [
         (C.test_watchdog_opens_when_behavior_falls_silent,),
     ),
     Rule(
-        "e-stop opens",
+        "an e-stop opens at once, as a release does",
+        core.ArmController,
+        "stop_and_open",
+        _stand_still,
+        (C.test_estop_around_a_person_opens_at_once_as_a_release_does,),
+    ),
+    Rule(
+        "an e-stop latches until a reset",
+        commands,
+        "refusal",
+        _latch_ignored,
+        (C.test_estop_latches_until_an_operators_reset,),
+    ),
+    Rule(
+        "a fault under a latched e-stop recovers into stopped",
         supervision,
-        "after_estop",
-        _never,
-        (C.test_estop_around_a_person_stands_still_then_opens_slowly,),
+        "recover",
+        _recover_unlatched,
+        (C.test_estop_latches_until_an_operators_reset,),
     ),
     Rule(
         "a fault sends nothing (so the driver opens)",
@@ -378,6 +427,31 @@ RULES = [
         "check",
         _refuse_like_any_other,
         (G.test_release_and_estop_are_always_taken_but_the_objection_is_kept,),
+    ),
+    Rule(
+        "a reset is taken only on the operator's channel",
+        admission,
+        "channel_refusal",
+        _never,
+        (G.test_a_reset_comes_only_on_the_operators_channel_which_carries_nothing_else,),
+    ),
+    Rule(
+        "the arms' e-stop stops behavior",
+        behavior_transitions,
+        "_stopped",
+        _no_timer,
+        (
+            lambda: B.test_the_arms_estop_stops_behavior_in_every_phase_and_nothing_is_echoed(
+                B.Phase.HUGGING
+            ),
+        ),
+    ),
+    Rule(
+        "behavior never ends an e-stop",
+        behavior_transitions,
+        "_while_stopped",
+        _as_usual,
+        (B.test_behavior_never_ends_an_estop_only_the_operators_reset_does,),
     ),
     Rule(
         "only behavior may put on arms/command (the access table)",
