@@ -2,11 +2,14 @@
 
 Every 10 ms (wall clock) it applies the latest joint velocity command of each arm (a command
 older than 50 ms counts as zero, as the JACO stops when its commands stop; with no command
-for 0.3 s the driver opens the arms by itself, ``failsafe``), steps the physics and publishes
-each arm's JointFeedback on driver/arms/<arm>/feedback. The person comes from sim/person
-(SimPerson: torso size and place, lean-back force); a summary of the contacts (how many, how
-deep, the total force on the person) goes to sim/truth (label "arms") 50 times a second, for
-tests and evaluation.
+for 0.3 s the driver opens the arms by itself, ``failsafe``). A command's age is taken from
+its own stamp, not from when it arrived: one that is already older than 50 ms when it comes
+(queued while this process or the link was frozen, sent before the controller faulted) is
+dropped, counted (``stale_commands`` in the status) and logged, never run. It steps the
+physics and publishes each arm's JointFeedback on driver/arms/<arm>/feedback. The person
+comes from sim/person (SimPerson: torso size and place, lean-back force); a summary of the
+contacts (how many, how deep, the total force on the person) goes to sim/truth (label "arms")
+50 times a second, for tests and evaluation.
 
 ``ArmsSimulator`` attaches all of this to any Service, so the lead's simulator can run the arms
 in its own process; ``ArmsWorld`` is the physics alone.
@@ -28,7 +31,7 @@ from common.config import Source
 from common.fields import Scalar
 from common.messages import JointCommand, JointFeedback, SimPerson, SimTruth
 from common.runtime import Service, ServiceSettings
-from sim.arms.failsafe import driver_velocity
+from sim.arms.failsafe import HOLD_AFTER_S, driver_velocity
 from sim.arms.model import ARMS
 from sim.arms.torso import Torso
 from sim.arms.world import CONTROL_PERIOD_S, ArmsWorld
@@ -57,6 +60,7 @@ class ArmsSimulator:
         self.step_s: deque[float] = deque(maxlen=1000)
         self.modes = dict.fromkeys(ARMS, "hold")
         self.failsafe_ticks = 0
+        self.stale_commands = 0
         keys = service.keys
         self._feedback = {
             arm: service.publisher(keys.driver_feedback(arm), JointFeedback) for arm in ARMS
@@ -69,8 +73,20 @@ class ArmsSimulator:
         service.status_detail = self.detail
 
     def _on_command(self, msg: JointCommand, _key: str) -> None:
+        age_s = time.time() - msg.t
+        if age_s > HOLD_AFTER_S:
+            self.stale_commands += 1
+            if self.stale_commands in (1, 10, 100) or self.stale_commands % 1000 == 0:
+                log.warning(
+                    "dropped a %s arm command stamped %.3f s ago (over %.2f s; %d dropped so far)",
+                    msg.arm,
+                    age_s,
+                    HOLD_AFTER_S,
+                    self.stale_commands,
+                )
+            return
         with self._lock:
-            self._commands[msg.arm] = (msg.velocities_dps, time.monotonic())
+            self._commands[msg.arm] = (msg.velocities_dps, time.monotonic() - max(age_s, 0.0))
 
     def _on_person(self, msg: SimPerson, _key: str) -> None:
         with self._lock:
@@ -154,6 +170,7 @@ class ArmsSimulator:
         out: dict[str, Scalar] = {
             "sim_time_s": round(self.world.time_s, 2),
             "failsafe_ticks": self.failsafe_ticks,
+            "stale_commands": self.stale_commands,
         }
         if self.step_s:
             mean = float(np.mean(self.step_s))

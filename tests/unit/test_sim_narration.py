@@ -337,3 +337,35 @@ def test_the_supervisor_tells_each_exit_once_with_its_code(tmp_path: Path) -> No
         assert sorted(heard) == [("once", 4, False), ("quits", 3, True)]
     finally:
         sup.stop_all()
+
+
+def test_the_back_off_doubles_on_quick_deaths_and_resets_after_a_healthy_run(
+    tmp_path: Path,
+) -> None:
+    import os
+    import sys
+    import time
+
+    from sim.supervisor import HEALTHY_S, MAX_BACKOFF_S, Child, Supervisor
+
+    quits = Child(
+        "quits", [sys.executable, "-c", "raise SystemExit(1)"], dict(os.environ), tmp_path / "q.log"
+    )
+    sup = Supervisor([quits])
+    sup.start_rest()
+    now = time.monotonic()
+    waits = []
+    try:
+        for death in range(6):
+            assert quits.popen is not None
+            quits.popen.wait(timeout=20)
+            if death == 4:  # this one ran for a healthy while before it died
+                quits.started_at = now - HEALTHY_S
+            sup.watch(now)
+            waits.append(round(quits.next_start - now, 3))
+            now = quits.next_start
+            sup.watch(now)  # restarted
+    finally:
+        sup.stop_all()
+    assert waits == [1.0, 2.0, 4.0, MAX_BACKOFF_S, 1.0, 2.0]
+    assert quits.restarts == 6
