@@ -430,8 +430,12 @@ class Story:
     def lean_n(self, t: float) -> float:
         """How hard the visitor leans back against the arms now (0 = standing in the hug)."""
         g = self.guest
-        if self.stage is not Stage.HUGGING or g is None or t < g.lean_at or self.let_go:
-            return 0.0  # once the arms give, they stop pushing and step back
+        if self.stage is not Stage.HUGGING or g is None or t < g.lean_at:
+            return 0.0
+        if self.let_go is not None and not self.arms_touching:
+            return 0.0  # free: they stop pushing and step back
+        # Whatever the arms report, a person who wants out keeps pushing until no arm touches
+        # them (a real person does not stop when the arms say "released").
         if g.spec is not None:
             lean = g.spec.lean
             return min(lean.max_n, lean.ramp_n_per_s * (t - g.lean_at))

@@ -185,7 +185,7 @@ def gesture(c: ArmController, cmd: Command, now: float) -> list[Event]:
     if why is not None:
         return [refused(cmd, why)]
     g.fixed = Running(track, cmd.id)
-    c.release.gesture_started(now, c.s.gesture_s)
+    c.release.gesture_started(now, c.s.gesture_s, track)
     _accept(c, cmd, gesture=track.name)
     c.emit("gesture_started", cmd.id, gesture=track.name, duration_s=c.s.gesture_s)
     c.enter(g.phase())
@@ -208,7 +208,7 @@ def squeeze_start(c: ArmController, cmd: Command, now: float) -> list[Event]:
             now, c.s.squeeze_ramp_s, g.squeeze.track.sample(now)[0], gestures.squeeze_offset()
         )
     g.squeeze = Running(track, cmd.id)
-    c.release.squeeze_started(now)
+    c.release.squeeze_started(now, track)
     _accept(c, cmd, gesture="squeeze")
     c.emit("gesture_started", cmd.id, gesture="squeeze", modal=True)
     c.enter(g.phase())

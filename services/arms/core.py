@@ -260,8 +260,10 @@ class ArmController:
         self.open_from_here(now, ArmPhase.STOPPED, to_rest=False)
 
     def open_from_here(self, now: float, phase: ArmPhase, to_rest: bool = True) -> None:
-        """Drop every move and gesture, then open outward from the measured pose with the
-        release's acceleration (and on to rest with ``to_rest``)."""
+        """Drop every move and gesture and open outward from the measured pose with the
+        release's acceleration: first the joints that press on the person, each on its own at
+        the JACO's top speed (``poses.clearing_pose``), then the hug request at the arms' lift
+        (and on to rest with ``to_rest``) at cruise speed."""
         ref, measured = self.reference(), self.measured()
         self._fold_gestures(now)
         ref.reset(measured)
@@ -270,9 +272,11 @@ class ArmController:
         self.enter(phase)
         waypoints = poses.opening_waypoints(measured)
         if not to_rest:
-            waypoints = [] if is_open(measured) else waypoints[:1]
+            waypoints = [] if is_open(measured) else waypoints[:2]
         self.motion.waypoints = waypoints
-        if waypoints:
+        if len(waypoints) > 1:
+            ref.go(waypoints[0], VELOCITY_LIMITS, synchronise=False)
+        elif waypoints:
             self.head_for(waypoints[0])
 
     def _fold_gestures(self, now: float) -> None:

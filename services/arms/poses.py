@@ -98,14 +98,28 @@ def closure_deg(current: Pose) -> float:
     return float(inward[:, [SHOULDER, ELBOW]].max())
 
 
+def clearing_pose(current: Pose) -> Pose:
+    """The first step of every opening: only the joints that close on a person (shoulder and
+    elbow flexion), each one that is further in than the hug request moved out to it; every
+    other joint stays where it is (``opening_waypoints``)."""
+    out = current.copy()
+    inward = (current - HUG_REQUEST) * INWARD > 0
+    for joint in (SHOULDER, ELBOW):
+        out[:, joint] = np.where(inward[:, joint], HUG_REQUEST[:, joint], current[:, joint])
+    return out
+
+
 def opening_waypoints(current: Pose) -> list[Pose]:
-    """Back out of an embrace: open to the hug request first, unless already open, then rest.
+    """Back out of an embrace: clear the person first (``clearing_pose``, driven at the
+    joints' top speed by ``ArmController.open_from_here``), then the hug request, unless already
+    open, then rest.
 
     The open pose keeps each arm's current lift, so the arms move straight out of the hug
     instead of sliding up or down the person's back.
     """
     out = []
     if closure_deg(current) > 2.0:
+        out.append(clearing_pose(current))
         open_pose = HUG_REQUEST.copy()
         open_pose[:, LIFT] = current[:, LIFT]
         out.append(open_pose)

@@ -81,8 +81,27 @@ class ArmsSettings:
     )
     release_gesture_nm: float = setting(
         40.0,
-        "one torque reading above this opens the arms during a gesture's motion, Nm",
+        "no joint's lean-back threshold is ever above this, gestures included (the paper's), Nm",
         lo=1,
+    )
+    raise_rub_nm: float = setting(
+        2.0,
+        "a rub raises the lean-back threshold this much at the height of its swing, Nm",
+        lo=0,
+        hi=40,
+    )
+    raise_pat_nm: float = setting(
+        4.0,
+        "a pat raises the lean-back threshold this much at the height of its swing, Nm",
+        lo=0,
+        hi=40,
+    )
+    raise_squeeze_nm: float = setting(
+        6.0,
+        "a squeeze (fixed, or a held one while it tightens) raises the lean-back threshold "
+        "this much at the height of its swing, Nm",
+        lo=0,
+        hi=40,
     )
     raise_gap_s: float = setting(
         0.5,

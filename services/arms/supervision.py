@@ -74,12 +74,8 @@ def recover(c: ArmController) -> None:
             c.emit("at_rest", "", after=after)
         return
     reason = "startup" if after == WAITING else "recovered"
-    ref = c.reference()
-    ref.accel, ref.jerk = c.s.release_accel_dps2, c.s.release_jerk_dps3
-    c.enter(ArmPhase.RELEASING)
+    c.open_from_here(c.feedback.last_fresh_s, ArmPhase.RELEASING)
     c.motion.command_id = ""
-    c.motion.waypoints = poses.opening_waypoints(measured)
-    c.head_for(c.motion.waypoints[0])
     c.emit("released", c.hug.embrace_id, reason=reason, after=after)
 
 

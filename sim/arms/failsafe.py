@@ -18,8 +18,9 @@ import numpy as np
 HOLD_AFTER_S = 0.05
 OPEN_AFTER_S = 0.3
 """Three times the longest scheduler hiccup seen on a busy machine; short next to a hug."""
-OPEN_DPS = 20.0
-"""The controller's own cruise speed: no faster than anything it commands itself."""
+OPEN_DPS = 36.0
+"""The JACO's top speed of joints 2 and 3, as the controller's own release clears a person:
+no faster than anything it commands itself, and no slower than what frees someone soonest."""
 GAIN_PER_S = 4.0
 """Slows the last degrees so each joint settles on the open pose without overshoot."""
 

@@ -332,11 +332,12 @@ class SessionRun:
             self.let_go = True
             hug.released_at = now
         self.lean_n = 0.0
-        if hug.lean_at is not None and now >= hug.lean_at and not self.let_go:
+        touching = self.robot.touching()
+        if hug.lean_at is not None and now >= hug.lean_at and (touching or not self.let_go):
+            # they keep pushing until no arm touches them, whatever the arms report
             self.lean_n = min(LEAN_MAX_N, LEAN_RAMP_N_PER_S * (now - hug.lean_at))
         self.robot.person(self.torso, self.lean_n)
         wish = hug.wish_at
-        touching = self.robot.touching()
         if wish is not None and now >= wish and hug.free_at is None and not touching:
             hug.free_at = now
         if self.let_go and not touching:

@@ -204,6 +204,29 @@ def test_a_held_squeeze_needs_no_more_lean_back_than_a_plain_hug() -> None:
     assert held <= plain * 1.15 + 5.0, (held, plain)
 
 
+LEAN_LIMIT_N = 150.0
+"""The issue's bound on the lean that releases, in every phase."""
+
+
+@pytest.mark.parametrize("gesture", ["rub", "pat", "squeeze"])
+@pytest.mark.parametrize(("girth", "height"), [(0.7, 1.45), (1.3, 1.95)])
+def test_a_lean_back_during_a_gesture_releases_as_a_plain_hug_does_and_a_gesture_alone_never(
+    gesture: str, girth: float, height: float
+) -> None:
+    """The threshold follows the gesture's motion: the robot's own gesture releases nobody,
+    and a lean-back begun anywhere in it releases under 150 N (a flat 40 Nm took 240-380 N)."""
+    alone = embraced(girth, height)
+    alone.send("gesture", "g", gesture=gesture)
+    alone.run(S.gesture_s + 0.2)
+    assert "released" not in alone.kinds(), f"the robot's own {gesture} released the person"
+    for into in (0.1, 0.35, 0.7):
+        rig = embraced(girth, height)
+        rig.send("gesture", "g", gesture=gesture)
+        rig.run(into * S.gesture_s)
+        force, _ = lean_until_released(rig)
+        assert force <= LEAN_LIMIT_N, (gesture, into, force)
+
+
 def test_the_watchdog_opens_the_arms_when_behavior_goes_silent() -> None:
     rig = embraced(1.0, 1.66, dataclasses.replace(S, watchdog_s=1.0))
     rig.behavior_alive = False

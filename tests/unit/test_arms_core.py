@@ -258,18 +258,20 @@ def test_a_rub_layers_on_a_held_squeeze() -> None:
     assert rig.phase() == "squeezing"
 
 
-@pytest.mark.parametrize(("gesturing", "limit"), [(False, 20.0), (True, 40.0)])
+@pytest.mark.parametrize(
+    ("gesturing", "limit"), [(False, S.release_nm), (True, S.release_nm + S.raise_squeeze_nm)]
+)
 def test_one_reading_above_the_lean_back_threshold_opens_at_once(
     gesturing: bool, limit: float
 ) -> None:
     rig = embraced_rig()
-    if gesturing:  # inside the rub's motion: the raised threshold
-        rig.send("gesture", "g1", gesture="rub")
-        rig.run(0.3)
+    if gesturing:  # a squeeze holding tight: the threshold raised by its whole raise
+        rig.send("gesture", "g1", gesture="squeeze")
+        rig.run(0.4 * S.gesture_s)
     arms = fake(rig)
     arms.contact_inward_deg = {}  # only the scripted lean-back torque from here on
     arms.extra = lambda t: torque_on(1, SHOULDER, -(limit - 0.5))
-    rig.run(0.5)
+    rig.run(0.2 * S.gesture_s)
     assert "released" not in rig.kinds()
     before = arms.angles.copy()
     over = len(rig.log)

@@ -1,15 +1,14 @@
-"""The lean-back threshold: 20 Nm, raised to 40 Nm only for a gesture's motion and within a
-budget, and relative to the squeeze's own torque during a held squeeze."""
+"""The lean-back threshold: 20 Nm, raised only for a gesture's motion, by as much as its swing
+at that moment asks, within a budget, and relative to the squeeze's own torque during a held
+squeeze; never above the paper's 40 Nm."""
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 import pytest
 
 from services.arms import poses
-from services.arms.limits import ELBOW, INVOLVED
+from services.arms.limits import ELBOW
 from services.arms.release import ReleaseThreshold
 from services.arms.settings import ArmsSettings
 from tests.helpers.fake_arms import FakeArms, Rig
@@ -91,7 +90,8 @@ def test_gestures_chained_as_behavior_does_are_each_raised() -> None:
     rig.run(2.5)
     rig.send("gesture", "g2", gesture="pat")
     rig.run(0.3)
-    assert (rig.core.release.limits(rig.now) == S.release_gesture_nm).all()
+    limits = rig.core.release.limits(rig.now)
+    assert (limits > S.release_nm).all() and (limits <= S.release_nm + S.raise_pat_nm).all()
 
 
 def test_raised_windows_never_join_up_whatever_the_gestures() -> None:
@@ -155,11 +155,21 @@ def test_the_squeeze_threshold_stays_between_the_papers_two() -> None:
     assert (threshold.limits(t) == S.release_nm).all()
 
 
-def test_the_raised_threshold_is_the_papers_40_nm_only_during_the_motion() -> None:
-    rig = Rig(settings=dataclasses.replace(S, gesture_s=1.5))
-    rig.embrace(contact=20.0)
-    assert rig.send("gesture", "g", gesture="rub")[0].kind == "accepted"
-    rig.run(1.0)
-    assert all(rig.core.release.limits(rig.now)[a, j] == S.release_gesture_nm for a, j in INVOLVED)
-    rig.run(0.6)
-    assert all(rig.core.release.limits(rig.now)[a, j] == S.release_nm for a, j in INVOLVED)
+def test_the_raise_follows_the_gestures_swing_and_ends_with_its_motion() -> None:
+    """A squeeze: no raise at its start, the full raise while it holds tight (lagged a
+    little, as the torque is), the plain threshold again once its motion is over."""
+    rig = hugging()
+    start = rig.now
+    assert rig.send("gesture", "g", gesture="squeeze")[0].kind == "accepted"
+    limits = []
+    while rig.now < start + S.gesture_s + 0.3:
+        limits.append((round(rig.now - start, 3), float(rig.core.release.limits(rig.now).max())))
+        rig.step()
+    assert limits[0] == (0.0, S.release_nm)
+    peak = S.release_nm + S.raise_squeeze_nm
+    held = [v for t, v in limits if 0.4 * S.gesture_s <= t <= 0.65 * S.gesture_s]
+    assert held and all(v == pytest.approx(peak) for v in held)
+    assert all(v <= peak + 1e-9 for _, v in limits)
+    assert all(v == S.release_nm for t, v in limits if t >= S.gesture_s + 0.015)
+    ramp = [v for t, v in limits if t <= 0.35 * S.gesture_s]
+    assert ramp == sorted(ramp), "the raise grows with the swing"

@@ -87,10 +87,18 @@ def _every_tick_is_a_reading(real: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _raise_without_gap(_real: Callable[..., Any]) -> Callable[..., Any]:
-    def grant(self: release.ReleaseThreshold, now: float, want_s: float) -> None:
-        self._windows.append(release.Window(now, now + want_s))
+    def grant(self: release.ReleaseThreshold, now: float, want_s: float, track: Any = None) -> None:
+        raise_nm = self.raise_of(track.name) if track is not None else 0.0
+        self._windows.append(release.Window(now, now + want_s, track, raise_nm))
 
     return grant
+
+
+def _flat_raise(_real: Callable[..., Any]) -> Callable[..., Any]:
+    def raised_by(self: release.Window, now: float, ceiling_nm: float) -> float:
+        return ceiling_nm if self.start_s <= now < self.end_s else 0.0
+
+    return raised_by
 
 
 def _squeeze_keeps_40(_real: Callable[..., Any]) -> Callable[..., Any]:
@@ -329,6 +337,13 @@ RULES = [
         "_grant",
         _raise_without_gap,
         (R.test_a_gesture_right_after_another_is_raised_only_after_a_plain_gap,),
+    ),
+    Rule(
+        "a gesture's raise follows its swing",
+        release.Window,
+        "raised_by",
+        _flat_raise,
+        (R.test_the_raise_follows_the_gestures_swing_and_ends_with_its_motion,),
     ),
     Rule(
         "held squeeze: no raised threshold once settled",
