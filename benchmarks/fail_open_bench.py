@@ -5,7 +5,10 @@ robot, real processes, the MuJoCo arms, a simulated visitor in them) ``--runs`` 
 prints, per case, the median and the largest time from the fault (or the visitor's wish to
 leave) to no arm touching them, read from the simulator's contact forces; then the lean-back
 force each kind of hug needed. Targets: at most 1.5 s in every case, 1.0 s where the arms'
-opening speed allows; a held squeeze needs no more lean than a plain hug.
+opening speed allows; a held squeeze needs no more lean than a plain hug. Then the router
+killed mid-hug on the secure bus (tests/integration/test_fail_open_router.py, read from
+arms-sim's own contact file), ``--runs`` times; then the lean-back in every phase, in-process
+(benchmarks/lean_release_bench.py).
 
     uv run --all-extras python -m benchmarks.fail_open_bench --runs 3
 """
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -25,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks import lean_release_bench
 from benchmarks._common import machine
 
 TARGET_S = 1.5
@@ -46,6 +51,27 @@ def run_suite(out: Path) -> tuple[int, float]:
         env=env,
     )
     return code, time.monotonic() - started
+
+
+def router_kill() -> float | None:
+    """One run of the router-kill case: seconds to free, from its printed line."""
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-s",
+            "-p",
+            "no:cacheprovider",
+            "tests/integration/test_fail_open_router.py",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    ).stdout
+    found = re.search(r"router killed: free after ([0-9.]+) s", out)
+    return float(found.group(1)) if found else None
 
 
 def main() -> int:
@@ -85,6 +111,15 @@ def main() -> int:
                 f"| {case.removeprefix('lean-back, ')} | {np.median(force):.0f}, "
                 f"{force.max():.0f} | {np.median(react):.2f} |"
             )
+    routers = [router_kill() for _ in range(args.runs)]
+    measured = [r for r in routers if r is not None]
+    print(
+        "\nrouter SIGKILL mid-hug (secure bus), from arms-sim's contact file: "
+        + ", ".join(f"{r:.2f} s" for r in measured)
+        + (f" ({len(routers) - len(measured)} runs failed)" if len(measured) < len(routers) else "")
+    )
+    print("\nlean-back in every phase, in-process (benchmarks/lean_release_bench.py):")
+    lean_release_bench.table()
     return 0 if passed == args.runs else 1
 
 

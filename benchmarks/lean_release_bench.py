@@ -115,8 +115,13 @@ def row(name: str, trials: list[Trial]) -> str:
 
 def main() -> None:
     args = begin(bench_parser(__doc__, "one torso, one start in each gesture"))
-    torsos = [(1.0, 1.66)] if args.quick else [(g, h) for g in (0.8, 1.0, 1.2) for h in (1.5, 1.9)]
-    starts = [0.7] if args.quick else [0.2, 0.7, 1.2]
+    table(args.quick)
+
+
+def table(quick: bool = False) -> None:
+    """Print the table (also benchmarks/fail_open_bench.py's last one)."""
+    torsos = [(1.0, 1.66)] if quick else [(g, h) for g in (0.8, 1.0, 1.2) for h in (1.5, 1.9)]
+    starts = [0.7] if quick else [0.2, 0.7, 1.2]
     phases: dict[str, list[float]] = {
         "plain hug": [0.0],
         "rub": starts,

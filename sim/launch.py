@@ -265,6 +265,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
         workdir = run_folder.create(args.runs_dir, datetime.now(), args.keep_runs)
     except OSError as exc:
         raise ConfigError(f"cannot make a run folder in {args.runs_dir}: {exc}") from exc
+    log.info("run folder: %s", workdir)
     if args.secure:
         settings = robot_processes.secure(settings, workdir / "certs")
     service = Service("sim", settings)

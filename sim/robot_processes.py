@@ -29,6 +29,9 @@ log = logging.getLogger("huggiebot.sim")
 RECORDER_STOP_S = 30.0  # time for the recorder to write what it holds and finish the file
 FACE_PORT, CONSOLE_PORT = 8470, 8471  # the pages' ports, or the next free ones
 CLI = [sys.executable, "-m", "common.cli"]
+CONTACTS_FILE = "contacts.jsonl"
+"""In the run's folder: every change of the arms' contact with the person, from arms-sim's
+own process, so a time to free can be read when the bus itself is down."""
 STAND_IN = [sys.executable, "-m", "sim.camera.stand_in"]
 
 
@@ -55,7 +58,7 @@ def robot_children(
     if not only_chest:
         wanted += [
             ("vision", ["vision", "bus"]),
-            ("arms-sim", ["arms-sim"]),
+            ("arms-sim", ["arms-sim", "--contacts", str(workdir / CONTACTS_FILE)]),
             ("arms", ["arms"]),
             ("behavior", ["behavior", "--wizard"] if wizard else ["behavior"]),
         ]

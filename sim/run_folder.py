@@ -3,7 +3,8 @@
 Each run gets a folder named by its start time (``2026-12-23_20-14-11``, ``-2`` added if two
 runs start in the same second) under the runs directory (default ``huggiebot-sim`` in the
 system's temporary directory, ``--runs-dir`` to choose), holding the services' logs, the
-chest board's link, the secure bus's certificates and ``summary.json``. A run folder also
+chest board's link, the secure bus's certificates, ``contacts.jsonl`` (every change of the
+arms' contact with the person, written by arms-sim itself) and ``summary.json``. A run folder also
 holds ``MARKER``, so cleaning up removes only what a run made: a folder is deleted only if it
 has a run folder's name *and* its marker, and only beyond the newest ``--keep-runs``. A run
 holds a lock on its marker while it runs, so a run still going (another simulation on this

@@ -18,10 +18,12 @@ in its own process; ``ArmsWorld`` is the physics alone.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import threading
 import time
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,7 +36,7 @@ from common.runtime import Service, ServiceSettings
 from sim.arms.failsafe import HOLD_AFTER_S, driver_velocity
 from sim.arms.model import ARMS
 from sim.arms.torso import Torso
-from sim.arms.world import CONTROL_PERIOD_S, ArmsWorld
+from sim.arms.world import CONTROL_PERIOD_S, ArmsWorld, Touch
 
 log = logging.getLogger("huggiebot.arms-sim")
 TRUTH_EVERY = 2
@@ -46,13 +48,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=float, default=1.70, help="their height, m (1.70)")
     parser.add_argument("--gap", type=float, default=0.0, help="chest-to-torso gap, m (0)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the torque noise")
+    parser.add_argument(
+        "--contacts",
+        type=Path,
+        help="append each change of the arms' contact with the person to this file (JSON "
+        "lines: t, touches, force_n), written by this process, so that a time to free can be "
+        "read without the bus",
+    )
 
 
 class ArmsSimulator:
     """The arm simulator on a service: driver keys in and out, person in, truth out."""
 
-    def __init__(self, service: Service, torso: Torso | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        service: Service,
+        torso: Torso | None = None,
+        seed: int = 0,
+        contacts: Path | None = None,
+    ) -> None:
         self.service = service
+        self.contacts = ContactLog(contacts) if contacts is not None else None
         self.world = ArmsWorld(torso, seed=seed)
         self._lock = threading.Lock()
         self._commands: dict[str, tuple[np.ndarray[Any, Any], float]] = {}
@@ -126,6 +142,8 @@ class ArmsSimulator:
             self.world.command(arm, applied)
         self.world.step()
         stamp = time.time()
+        if self.contacts is not None:
+            self.contacts.note(stamp, self.world.touches())
         for arm in ARMS:
             state = self.world.feedback(arm)
             pub = self._feedback[arm]
@@ -179,6 +197,37 @@ class ArmsSimulator:
         return out
 
 
+class ContactLog:
+    """Each change between touching the person and not, as a JSON line flushed at once: the
+    moment an arm lets go is on disk even if the bus, or this process, dies right after."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = path.open("a", encoding="utf-8", buffering=1)
+        self._touching: bool | None = None
+
+    def note(self, stamp: float, touches: list[Touch]) -> None:
+        touching = bool(touches)
+        if touching == self._touching:
+            return
+        self._touching = touching
+        force = sum(max(0.0, t.force_n) for t in touches)
+        line = {"t": round(stamp, 4), "touches": len(touches), "force_n": round(force, 2)}
+        self._file.write(json.dumps(line) + "\n")
+
+
+def read_contacts(path: Path) -> list[tuple[float, bool]]:
+    """(time, touching) for each change a ContactLog wrote; a torn last line is left out."""
+    out = []
+    for line in path.read_text(encoding="utf-8").splitlines() if path.exists() else []:
+        try:
+            entry = json.loads(line)
+            out.append((float(entry["t"]), int(entry["touches"]) > 0))
+        except (ValueError, KeyError, TypeError):
+            continue
+    return out
+
+
 _MODE_TEXT = {
     "command": "following the controller's commands",
     "hold": "no command: standing still",
@@ -191,7 +240,7 @@ def run(args: argparse.Namespace, source: Source) -> int:
     logs.setup("arms-sim", settings.log)
     torso = Torso(args.girth, args.height, args.gap) if args.girth else None
     service = Service("arms-sim", settings)
-    ArmsSimulator(service, torso, seed=args.seed)
+    ArmsSimulator(service, torso, seed=args.seed, contacts=args.contacts)
     service.on_start(
         lambda: log.info("simulated JACO arms ready%s", f", person {torso}" if torso else "")
     )

@@ -24,6 +24,8 @@ from typing import Any
 
 from common.keys import Keys
 from common.messages import ArmCommand, ArmEvent, ServiceStatus, SimTruth
+from sim.arms.service import read_contacts
+from sim.robot_processes import CONTACTS_FILE
 from tests.helpers.bus_probe import Probe
 from tests.helpers.bus_send import Sender, behavior_command
 from tests.helpers.procs import HUGGIEBOT, Proc, Procs, loopback_env, wait_until
@@ -125,9 +127,33 @@ class WorldWatch:
         return float(wish)
 
 
+def free_in_contacts(changes: list[tuple[float, bool]], since_t: float, now: float) -> float | None:
+    """Seconds from ``since_t`` to the first moment no arm touched the person for
+    ``FREE_HOLD_S``, from arms-sim's own contact file (its (time, touching) changes), or None."""
+    touching = True
+    for t, state in changes:
+        if t <= since_t:
+            touching = state
+    moments = [(since_t, touching)] + [(t, s) for t, s in changes if t > since_t]
+    for i, (t, state) in enumerate(moments):
+        if state:
+            continue
+        until = moments[i + 1][0] if i + 1 < len(moments) else now
+        if until - t >= FREE_HOLD_S:
+            return max(0.0, t - since_t)
+    return None
+
+
 class SimRig(WorldWatch):
-    def __init__(self, procs: Procs, port: int, model: Path, seed: int = 1) -> None:
+    """``huggiebot sim --quick --no-camera`` with fault injection; ``args`` adds options
+    (``--secure``). Times to free are read from arms-sim's own contact file in the run folder,
+    so they are measured even when the bus is down."""
+
+    def __init__(
+        self, procs: Procs, port: int, model: Path, seed: int = 1, args: tuple[str, ...] = ()
+    ) -> None:
         self.port = port
+        self.runs = procs.workdir / f"runs-{port}"
         self.events: Probe[ArmEvent] = Probe(port, KEYS.arms_event, ArmEvent)
         self.status: Probe[ServiceStatus] = Probe(port, KEYS.status("*"), ServiceStatus)
         self.tx = Sender(port)
@@ -142,10 +168,32 @@ class SimRig(WorldWatch):
             "--summary-every",
             "5",
             "--no-face",
+            "--runs-dir",
+            str(self.runs),
+            *args,
             name="sim",
             env={"HUGGIEBOT_FAULT_INJECTION": "1"},
         )
         super().__init__(Probe(port, KEYS.sim_truth, SimTruth), self.sim.stderr)
+
+    def contacts_file(self) -> Path:
+        found = re.findall(r"run folder: (\S+)", self.sim.stderr())
+        assert found, f"the sim named no run folder:\n{self.sim.stderr()[-2000:]}"
+        return Path(found[0]) / CONTACTS_FILE
+
+    def wait_free(self, since_t: float, timeout: float = 20.0) -> float:
+        path = self.contacts_file()
+
+        def free() -> float | None:
+            return free_in_contacts(read_contacts(path), since_t, time.time())
+
+        try:
+            return float(wait_until(free, timeout))
+        except AssertionError:
+            raise AssertionError(
+                f"the person was still held {timeout} s after {since_t:.2f}; "
+                f"world says {self.visitor()}\n{self.tail()[-4000:]}"
+            ) from None
 
     def close(self) -> None:
         for probe in (self.truth, self.events, self.status):
