@@ -984,7 +984,8 @@ def test_no_reachable_state_can_trap_a_person(
         changes = phases(cmds)
         assert not changes or changes[-1] is state.phase  # the last change is the phase
         if state.phase is Phase.STOPPED:  # the arms' latched e-stop holds them open
-            assert not arm(cmds)
+            # a timer expiring in the same step may still release: never anything else
+            assert all(c.kind == "release" for c in arm(cmds)), cmds
             continue
         assert not released(cmds) or state.phase in (Phase.RELEASING, Phase.IDLE, Phase.FAULT)
         _assert_release_is_at_hand(state, event.t + 0.05)
