@@ -90,8 +90,9 @@ def flat_40_nm() -> Iterator[None]:
     """The paper's rule: the whole 40 Nm for as long as a gesture's motion lasts."""
     real = release.Window.raised_by
 
-    def flat(self: release.Window, now: float, ceiling_nm: float) -> float:
-        return ceiling_nm if self.start_s <= now < self.end_s else 0.0
+    def flat(self: release.Window, now: float) -> float:
+        full = S.release_gesture_nm - S.release_nm
+        return full if self.start_s <= now < self.end_s else 0.0
 
     release.Window.raised_by = flat  # type: ignore[method-assign]
     try:

@@ -50,31 +50,35 @@ soft torso): the raise at ``now`` is the largest over the last ``LAG_S``."""
 
 @dataclass(frozen=True)
 class Window:
+    """A gesture's raised window: from ``start_s`` to ``end_s`` the threshold is raised by
+    ``raise_nm`` times how far the gesture's ``track`` is into its swing."""
+
     start_s: float
     end_s: float
-    track: OffsetTrack | None = None
-    """The gesture whose motion the raise follows (None: the full raise, to 40 Nm)."""
-    raise_nm: float = 0.0
+    track: OffsetTrack
+    raise_nm: float
+    peak_deg: float
+    """The largest joint offset the track reaches (its full swing)."""
+
+    @classmethod
+    def of(cls, start_s: float, end_s: float, track: OffsetTrack, raise_nm: float) -> Window:
+        peak = max(float(np.abs(w).max()) for w in track.waypoints())
+        return cls(start_s, end_s, track, raise_nm, peak)
 
     def overlap(self, lo: float, hi: float) -> float:
         return max(0.0, min(self.end_s, hi) - max(self.start_s, lo))
 
-    def raised_by(self, now: float, ceiling_nm: float) -> float:
+    def raised_by(self, now: float) -> float:
         """How much this window raises the threshold at ``now``, Nm."""
-        if not self.start_s <= now < self.end_s:
+        if not self.start_s <= now < self.end_s or self.peak_deg <= 0.0:
             return 0.0
-        if self.track is None:
-            return ceiling_nm
-        return self.raise_nm * max(swing(self.track, now - lag) for lag in (0.0, LAG_S / 2, LAG_S))
+        return self.raise_nm * max(self.swing(now - lag) for lag in (0.0, LAG_S / 2, LAG_S))
 
-
-def swing(track: OffsetTrack, now: float) -> float:
-    """How far a gesture is into its swing at ``now``: its largest joint offset over the
-    largest it ever reaches, 0..1."""
-    biggest = max(float(np.abs(w).max()) for w in track.waypoints())
-    if biggest <= 0.0:
-        return 0.0
-    return float(np.abs(track.sample(max(now, track.started_s))[0]).max()) / biggest
+    def swing(self, at: float) -> float:
+        """How far the gesture is into its swing at ``at``: its largest joint offset over the
+        largest it ever reaches, 0..1."""
+        offset = self.track.sample(max(at, self.track.started_s))[0]
+        return float(np.abs(offset).max()) / self.peak_deg
 
 
 class ReleaseThreshold:
@@ -103,13 +107,11 @@ class ReleaseThreshold:
             self._squeeze_settles_s = None
             self._squeeze_limit = self._relative_limit(self._settled())
 
-    def gesture_started(
-        self, now: float, motion_s: float, track: OffsetTrack | None = None
-    ) -> None:
-        """A fixed gesture begins; with its ``track`` the raise follows its motion."""
+    def gesture_started(self, now: float, motion_s: float, track: OffsetTrack) -> None:
+        """A fixed gesture begins: the raise follows its ``track``'s motion."""
         self._grant(now, motion_s, track)
 
-    def squeeze_started(self, now: float, track: OffsetTrack | None = None) -> None:
+    def squeeze_started(self, now: float, track: OffsetTrack) -> None:
         """A held squeeze begins: remember the plain hold, raise while it tightens."""
         if self._plain_hold is None:
             self._plain_hold = self._settled()
@@ -126,26 +128,24 @@ class ReleaseThreshold:
     def limits(self, now: float) -> Pose:
         """The threshold of every joint at ``now``, Nm."""
         if self._squeeze_limit is not None:
-            base = self._squeeze_limit.copy()
+            base = self._squeeze_limit
         else:
             base = np.full(SHAPE, self.s.release_nm)
-        ceiling = self.s.release_gesture_nm
-        raised = max((w.raised_by(now, ceiling) for w in self._windows), default=0.0)
-        out: Pose = np.minimum(base + raised, max(ceiling, float(base.max())))
+        raised = max((w.raised_by(now) for w in self._windows), default=0.0)
+        out: Pose = np.minimum(base + raised, self.s.release_gesture_nm)  # never over 40 Nm
         return out
 
     def raised_s(self, lo: float, hi: float) -> float:
         """How long the threshold was raised between ``lo`` and ``hi``."""
         return sum(w.overlap(lo, hi) for w in self._windows)
 
-    def _grant(self, now: float, want_s: float, track: OffsetTrack | None = None) -> None:
+    def _grant(self, now: float, want_s: float, track: OffsetTrack) -> None:
         start = now
         if self._windows:
             start = max(now, self._windows[-1].end_s + self.s.raise_gap_s)
         self._windows = self._windows[-1:]
         if now + want_s > start:
-            raise_nm = self.raise_of(track.name) if track is not None else 0.0
-            self._windows.append(Window(start, now + want_s, track, raise_nm))
+            self._windows.append(Window.of(start, now + want_s, track, self.raise_of(track.name)))
 
     def raise_of(self, gesture: str) -> float:
         """A gesture's raise at the height of its swing, Nm (never past 40 Nm in all)."""
@@ -165,5 +165,5 @@ class ReleaseThreshold:
     def _relative_limit(self, squeeze: Pose) -> Pose:
         plain = self._plain_hold if self._plain_hold is not None else np.zeros(SHAPE)
         margin = self.s.squeeze_margin_share * np.maximum(self.s.release_nm - plain, 0.0)
-        out: Pose = np.clip(squeeze + margin, self.s.release_nm, self.s.release_gesture_nm)
+        out: Pose = np.maximum(squeeze + margin, self.s.release_nm)  # ``limits`` caps at 40 Nm
         return out

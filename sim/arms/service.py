@@ -142,8 +142,9 @@ class ArmsSimulator:
             self.world.command(arm, applied)
         self.world.step()
         stamp = time.time()
+        touches = self.world.touches() if publish_truth or self.contacts is not None else []
         if self.contacts is not None:
-            self.contacts.note(stamp, self.world.touches())
+            self.contacts.note(stamp, touches)
         for arm in ARMS:
             state = self.world.feedback(arm)
             pub = self._feedback[arm]
@@ -158,8 +159,9 @@ class ArmsSimulator:
                 )
             )
         if publish_truth:
+            fields = self.truth(touches)
             self._truth.put(
-                SimTruth(seq=self._truth.next_seq(), t=stamp, label="arms", fields=self.truth())
+                SimTruth(seq=self._truth.next_seq(), t=stamp, label="arms", fields=fields)
             )
 
     def _apply_person(self, person: SimPerson) -> None:
@@ -169,8 +171,8 @@ class ArmsSimulator:
         self.world.set_torso(torso)
         self.world.lean(person.lean_n if person.present else 0.0)
 
-    def truth(self) -> dict[str, Scalar]:
-        touches = self.world.touches()
+    def truth(self, touches: list[Touch]) -> dict[str, Scalar]:
+        """What arms-sim says of the person: ``touches``, this tick's contacts, and more."""
         torso = self.world.torso
         return {
             "present": torso is not None,

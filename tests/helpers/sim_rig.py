@@ -96,27 +96,27 @@ class WorldWatch:
 
     def wait_free(self, since_t: float, timeout: float = 20.0) -> float:
         """Seconds from ``since_t`` (Unix time) to the first moment no arm touches the person
-        for ``FREE_HOLD_S``, from the simulator's contacts."""
-
-        def free() -> float | None:
-            run_start: float | None = None
-            for msg in self.arms_truth(since_t):
-                touching = int(msg.fields.get("touches") or 0) > 0
-                if touching:
-                    run_start = None
-                elif run_start is None:
-                    run_start = msg.t
-                elif msg.t - run_start >= FREE_HOLD_S:
-                    return max(0.0, run_start - since_t)
-            return None
-
+        for ``FREE_HOLD_S``, from the simulator's contacts (``free_since``)."""
         try:
-            return float(wait_until(free, timeout))
+            return float(wait_until(lambda: self.free_since(since_t), timeout))
         except AssertionError:
             raise AssertionError(
                 f"the person was still held {timeout} s after {since_t:.2f}; "
                 f"world says {self.visitor()}\n{self.tail()[-4000:]}"
             ) from None
+
+    def free_since(self, since_t: float) -> float | None:
+        """``wait_free``'s answer so far, from the contacts in arms-sim's truth on the bus."""
+        run_start: float | None = None
+        for msg in self.arms_truth(since_t):
+            touching = int(msg.fields.get("touches") or 0) > 0
+            if touching:
+                run_start = None
+            elif run_start is None:
+                run_start = msg.t
+            elif msg.t - run_start >= FREE_HOLD_S:
+                return max(0.0, run_start - since_t)
+        return None
 
     def wait_wish(self, timeout: float = 60.0) -> float:
         """The visitor's wish to leave (Unix time), once the world has said it."""
@@ -181,19 +181,9 @@ class SimRig(WorldWatch):
         assert found, f"the sim named no run folder:\n{self.sim.stderr()[-2000:]}"
         return Path(found[0]) / CONTACTS_FILE
 
-    def wait_free(self, since_t: float, timeout: float = 20.0) -> float:
-        path = self.contacts_file()
-
-        def free() -> float | None:
-            return free_in_contacts(read_contacts(path), since_t, time.time())
-
-        try:
-            return float(wait_until(free, timeout))
-        except AssertionError:
-            raise AssertionError(
-                f"the person was still held {timeout} s after {since_t:.2f}; "
-                f"world says {self.visitor()}\n{self.tail()[-4000:]}"
-            ) from None
+    def free_since(self, since_t: float) -> float | None:
+        """From arms-sim's own contact file, which needs no bus."""
+        return free_in_contacts(read_contacts(self.contacts_file()), since_t, time.time())
 
     def close(self) -> None:
         for probe in (self.truth, self.events, self.status):

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.arms import poses
+from services.arms import gestures, poses
 from services.arms.limits import ELBOW
 from services.arms.release import ReleaseThreshold
 from services.arms.settings import ArmsSettings
@@ -100,7 +100,7 @@ def test_raised_windows_never_join_up_whatever_the_gestures() -> None:
     threshold = ReleaseThreshold(S)
     for _ in range(60):
         t += float(rng.uniform(0.05, 3.0))
-        threshold.gesture_started(t, S.gesture_s)
+        threshold.gesture_started(t, S.gesture_s, gestures.fixed("squeeze", t, S.gesture_s))
     samples = np.array(
         [(threshold.limits(u) > S.release_nm).all() for u in np.arange(0.0, t + 3.0, 0.01)]
     )
@@ -144,7 +144,7 @@ def test_the_squeeze_threshold_stays_between_the_papers_two() -> None:
     threshold = ReleaseThreshold(S)
     for i in range(30):
         threshold.note(i * 0.01, np.full((2, 6), 2.0))
-    threshold.squeeze_started(0.3)
+    threshold.squeeze_started(0.3, gestures.held_squeeze(0.3, S.squeeze_ramp_s))
     t = 0.3
     while t < 0.3 + S.squeeze_ramp_s + S.squeeze_settle_s + 0.05:
         t += 0.01

@@ -87,16 +87,18 @@ def _every_tick_is_a_reading(real: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _raise_without_gap(_real: Callable[..., Any]) -> Callable[..., Any]:
-    def grant(self: release.ReleaseThreshold, now: float, want_s: float, track: Any = None) -> None:
-        raise_nm = self.raise_of(track.name) if track is not None else 0.0
-        self._windows.append(release.Window(now, now + want_s, track, raise_nm))
+    def grant(self: release.ReleaseThreshold, now: float, want_s: float, track: Any) -> None:
+        self._windows.append(release.Window.of(now, now + want_s, track, self.raise_of(track.name)))
 
     return grant
 
 
 def _flat_raise(_real: Callable[..., Any]) -> Callable[..., Any]:
-    def raised_by(self: release.Window, now: float, ceiling_nm: float) -> float:
-        return ceiling_nm if self.start_s <= now < self.end_s else 0.0
+    def raised_by(self: release.Window, now: float) -> float:
+        """The paper's flat 40 Nm for the whole motion."""
+        settings = release.ArmsSettings()
+        full = settings.release_gesture_nm - settings.release_nm
+        return full if self.start_s <= now < self.end_s else 0.0
 
     return raised_by
 
